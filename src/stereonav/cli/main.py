@@ -1,0 +1,73 @@
+"""``stereonav`` — the one console script. Subcommands are imported lazily so ``--help`` is quick."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# name -> (module under stereonav.cli, one-line help)
+SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "scenes": ("scenes", "list the named scenes: name, split, style, size, rooms"),
+    "render": ("render", "render a stereo pair, depth, voxels and the top-down map of a scene as PNGs"),
+    "collect": ("collect", "collect expert demonstrations into a dataset directory"),
+    "dataset": ("dataset", "inspect or validate a demonstration dataset"),
+    "train": ("train", "train a method on a dataset (modular for snn)"),
+    "eval": ("eval", "evaluate a method on the fixed episodes of some scenes"),
+    "reproduce": ("reproduce", "collect → train every method → eval → report"),
+    "bench": ("bench", "run the performance benchmarks"),
+    "demo": ("demo", "the shipped SNN drives a few novel-scene episodes"),
+}
+
+
+class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    pass
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="stereonav",
+        description="StereoNavNet: learned PointNav from a stereo camera with auxiliary occupancy voxels.",
+        formatter_class=_Formatter,
+    )
+    from stereonav import __version__
+
+    parser.add_argument("--version", action="version", version=f"stereonav {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (module, help_) in SUBCOMMANDS.items():
+        p = sub.add_parser(name, help=help_, description=help_, formatter_class=_Formatter)
+        try:
+            mod = importlib.import_module(f"stereonav.cli.{module}")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"stereonav.cli.{module}":
+                raise
+            p.set_defaults(_module=None)
+            continue
+        mod.configure(p)
+        p.set_defaults(_module=mod)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    if args._module is None:
+        print(f"stereonav {args.command}: not available in this build", file=sys.stderr)
+        return 2
+    from stereonav.errors import StereoNavError
+
+    try:
+        return int(args._module.run(args) or 0)
+    except StereoNavError as exc:
+        print(f"stereonav {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"stereonav {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,22 @@
+"""Key names shared by the environment, the dataset and the models.
+
+One place for the strings, so that an observation dict, an HDF5 group and a training batch
+all speak the same language.
+"""
+
+# Observation / batch keys.
+LEFT = "left"  # (H, W, 3) uint8, left (reference) camera RGB
+RIGHT = "right"  # (H, W, 3) uint8, right camera RGB
+DEPTH = "depth"  # (H, W) float32, metric depth along the optical axis of the left camera
+VOXELS = "voxels"  # (X, Y, Z) uint8 {0, 1}, robot-centric ground-truth occupancy (GridSpec)
+GOAL = "goal"  # (3,) float32, (d, cos θ, sin θ) in the robot frame
+ACTION = "action"  # (2,) float32, (v, ω)
+POSE = "pose"  # (3,) float32, (x, y, yaw) in the world frame
+
+# Splits.
+SEEN = "seen"
+NOVEL = "novel"
+TRAIN = "train"
+VAL = "val"
+
+METHODS = ("snn", "gt-grid", "resnet", "mono-depth", "stereo-depth", "sgbm", "expert")
