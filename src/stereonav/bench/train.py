@@ -1,0 +1,117 @@
+"""Training throughput: samples/s of one optimiser step per stage at 336×188, fp32 vs bf16 autocast.
+
+Random tensors of the dataset's shapes and dtypes (uint8 images and voxels, float goal and
+action) stand in for a batch, so the number is the model's cost alone (the loader is measured by
+the dataset benchmark). Batch 8 for stages that run the image network, 16 for the policy on
+ground-truth grids. The step is exactly the trainer's (:func:`stereonav.train.trainer.train_step`).
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+
+from stereonav.constants import ACTION, DEPTH, GOAL, LEFT, RIGHT, VOXELS
+
+RESOLUTION = (336, 188)
+DEFAULT_CASES = (("snn", "perception", 8), ("snn", "policy", 16), ("snn", "joint", 8))
+EXTRA_CASES = (("resnet", "policy", 16), ("stereo-depth", "depth", 8), ("gt-grid", "policy", 16))
+
+
+def random_batch(keys, batch_size: int, width: int, height: int, grid_n: int = 64, seed: int = 0) -> dict:
+    """A batch of the dataset's layout filled with random values."""
+    import torch
+
+    g = torch.Generator().manual_seed(seed)
+    shapes = {
+        LEFT: ((batch_size, 3, height, width), torch.uint8),
+        RIGHT: ((batch_size, 3, height, width), torch.uint8),
+        DEPTH: ((batch_size, height, width), torch.float32),
+        VOXELS: ((batch_size, grid_n, grid_n, grid_n), torch.uint8),
+        GOAL: ((batch_size, 3), torch.float32),
+        ACTION: ((batch_size, 2), torch.float32),
+    }
+    out = {}
+    for key in keys:
+        shape, dtype = shapes[key]
+        if dtype == torch.uint8:
+            high = 2 if key == VOXELS else 256
+            # sparse occupancy like a real scene (~3 % of voxels), not a coin flip
+            t = (torch.rand(shape, generator=g) < 0.03) if key == VOXELS else torch.randint(0, high, shape,
+                                                                                            generator=g)
+            out[key] = t.to(torch.uint8)
+        elif key == DEPTH:
+            out[key] = 0.5 + 5.0 * torch.rand(shape, generator=g)
+        elif key == GOAL:
+            theta = torch.rand(batch_size, generator=g) * 6.283
+            out[key] = torch.stack([3 * torch.rand(batch_size, generator=g), theta.cos(), theta.sin()], 1)
+        else:
+            out[key] = torch.rand(shape, generator=g) * torch.tensor([0.5, 2.0]) - torch.tensor([0.0, 1.0])
+    return out
+
+
+def measure_stage(method: str, stage: str, batch_size: int, amp: bool, steps: int, warmup: int = 1) -> dict:
+    """Median samples/s of ``steps`` optimiser steps (after ``warmup``) of one stage."""
+    import torch
+
+    from stereonav.configs import TrainConfig, get_preset
+    from stereonav.geometry.camera import CameraSpec
+    from stereonav.geometry.grid import GridSpec
+    from stereonav.train.run import build_training_model
+    from stereonav.train.stages import stage_keys
+    from stereonav.train.trainer import make_optimizer, set_model_stage, train_step
+
+    torch.manual_seed(0)
+    camera = CameraSpec(*RESOLUTION)
+    model = build_training_model(method, get_preset("cpu"), camera, GridSpec(), 64)
+    set_model_stage(model, stage)
+    model.train()
+    cfg = TrainConfig(amp=amp, batch_size=batch_size, progress=False)
+    optimizer = make_optimizer(model, cfg)
+    batch = random_batch(stage_keys(method, stage, model), batch_size, *RESOLUTION)
+    device = torch.device("cpu")
+    times, losses = [], []
+    for i in range(warmup + steps):
+        t0 = time.perf_counter()
+        loss, _ = train_step(model, batch, optimizer, cfg, device)
+        if i >= warmup:
+            times.append(time.perf_counter() - t0)
+            losses.append(loss)
+    step_s = statistics.median(times)
+    return {"method": method, "stage": stage, "batch_size": batch_size, "amp": amp, "steps": steps,
+            "step_s": step_s, "samples_per_s": batch_size / step_s, "last_loss": losses[-1]}
+
+
+def run(quick: bool = False, cases=None) -> dict:
+    """Every case in fp32 and bf16; ``speedup`` is bf16 samples/s over fp32's."""
+    import torch
+
+    cases = cases or (DEFAULT_CASES if quick else DEFAULT_CASES + EXTRA_CASES)
+    steps = 2 if quick else 4
+    rows = []
+    for method, stage, bs in cases:
+        try:
+            fp32 = measure_stage(method, stage, bs, amp=False, steps=steps)
+            bf16 = measure_stage(method, stage, bs, amp=True, steps=steps)
+        except (ImportError, ValueError, NotImplementedError) as exc:  # a model not built in this checkout
+            rows.append({"method": method, "stage": stage, "batch_size": bs, "error": f"{type(exc).__name__}: {exc}"})
+            continue
+        rows.append({"method": method, "stage": stage, "batch_size": bs,
+                     "fp32_samples_per_s": fp32["samples_per_s"], "bf16_samples_per_s": bf16["samples_per_s"],
+                     "speedup": bf16["samples_per_s"] / fp32["samples_per_s"],
+                     "fp32_step_s": fp32["step_s"], "bf16_step_s": bf16["step_s"]})
+    return {"resolution": list(RESOLUTION), "steps_per_case": steps, "threads": torch.get_num_threads(),
+            "cases": rows}
+
+
+def format_table(r: dict) -> str:
+    w, h = r["resolution"]
+    lines = [f"training step at {w}×{h}, median of {r['steps_per_case']} steps, {r['threads']} threads",
+             "", "| method | stage | batch | fp32 samples/s | bf16 samples/s | bf16 speed-up |", "|---|---|---|---|---|---|"]
+    for c in r["cases"]:
+        if "error" in c:
+            lines.append(f"| {c['method']} | {c['stage']} | {c['batch_size']} | — | — | unavailable: {c['error']} |")
+            continue
+        lines.append(f"| {c['method']} | {c['stage']} | {c['batch_size']} | {c['fp32_samples_per_s']:.2f} | "
+                     f"{c['bf16_samples_per_s']:.2f} | {c['speedup']:.2f}× |")
+    return "\n".join(lines)

@@ -1,0 +1,49 @@
+"""``stereonav collect``: expert demonstrations from the seen scenes into a dataset directory."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scenes", nargs="+", default=["seen"], help="'seen' or scene names (novel scenes are refused)")
+    p.add_argument("--episodes-per-scene", type=int, required=True, metavar="N", help="episodes 0..N-1 of every scene")
+    p.add_argument("--out", required=True, help="dataset directory (created; with --resume, continued)")
+    p.add_argument("--workers", type=int, default=2, metavar="K", help="worker processes, each with its own renderer")
+    p.add_argument("--resume", action="store_true", help="continue a dataset: write only the missing episode ids")
+    p.add_argument("--resolution", type=int, nargs=2, default=(336, 188), metavar=("W", "H"), help="image size")
+    p.add_argument("--seed", type=int, default=0, help="seed of the demonstration episodes (not the evaluation ones)")
+    p.add_argument("--max-steps", type=int, default=500, help="step limit of an episode")
+    p.add_argument("--control-period", type=float, default=0.2, help="seconds per control step")
+    p.add_argument("--allow-novel", action="store_true", help="allow novel (held-out) scenes: breaks the protocol")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print one JSON summary on stdout and nothing else there")
+
+
+def run(args: argparse.Namespace) -> int:
+    from stereonav.datasets.collect import CollectConfig, collect, resolve_scenes
+
+    scenes = resolve_scenes(args.scenes, allow_novel=args.allow_novel)
+    config = CollectConfig(
+        scenes=tuple(scenes),
+        episodes_per_scene=args.episodes_per_scene,
+        resolution=(int(args.resolution[0]), int(args.resolution[1])),
+        seed=args.seed,
+        max_steps=args.max_steps,
+        control_period=args.control_period,
+    )
+    result = collect(args.out, config, workers=args.workers, resume=args.resume, progress=not args.no_progress)
+    summary = result.to_dict()
+    if args.json:
+        json.dump(summary, sys.stdout, indent=1)
+        sys.stdout.write("\n")
+    else:
+        print(
+            f"collected {result.written} episodes ({result.frames} frames) in {result.seconds:.1f} s, "
+            f"{result.frames_per_second:.1f} frames/s; {result.skipped_existing} already there"
+            + (f", {result.removed_tmp} unfinished removed" if result.removed_tmp else "")
+            + f" -> {args.out}"
+        )
+    return 0

@@ -1,0 +1,70 @@
+"""``stereonav dataset info|validate DIR [--json]``: summarise or check a demonstration dataset."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    p.add_argument("action", choices=("info", "validate"), help="info: counts and sizes; validate: check every file")
+    p.add_argument("dir", help="dataset directory (holds meta.json and episodes/)")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout and nothing else there")
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="validate: check structure and the small arrays only, without decompressing every image",
+    )
+
+
+def _human_bytes(n: float) -> str:
+    for unit in ("B", "KB", "MB", "GB"):
+        if n < 1024 or unit == "GB":
+            return f"{n:.1f} {unit}" if unit != "B" else f"{int(n)} B"
+        n /= 1024
+    return f"{n:.1f} GB"
+
+
+def _print_info(info: dict) -> None:
+    w, h = info["resolution"]
+    print(f"dataset {info['root']}  (format v{info['format_version']})")
+    print(f"  resolution {w}x{h}, grid {info['grid_n']}³, control period {info['control_period']} s")
+    print(f"  {info['episodes']} episodes, {info['frames']} frames")
+    for split, c in info["per_split"].items():
+        print(f"  {split:5s}: {c.get('episodes', 0)} episodes, {c.get('frames', 0)} frames")
+    print("  per scene:")
+    for scene, c in info["per_scene"].items():
+        print(
+            f"    {scene:24s} {c['episodes']:4d} episodes ({c.get('train_episodes', 0)} train / "
+            f"{c.get('val_episodes', 0)} val), {c['frames']} frames"
+        )
+    bpf = info["bytes_per_frame"]
+    print(f"  size on disk {_human_bytes(info['size_bytes'])}" + (f", {bpf / 1024:.1f} KB per frame" if bpf else ""))
+    if info["temporary_files"]:
+        print(f"  {info['temporary_files']} temporary files of unfinished episodes (collect --resume removes them)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from stereonav.datasets.validate import dataset_info, validate_dataset
+
+    if args.action == "info":
+        info = dataset_info(args.dir)
+        if args.json:
+            json.dump(info, sys.stdout, indent=1)
+            sys.stdout.write("\n")
+        else:
+            _print_info(info)
+        return 0
+    report = validate_dataset(args.dir, full=not args.quick)
+    if args.json:
+        json.dump(report.to_dict(), sys.stdout, indent=1)
+        sys.stdout.write("\n")
+    else:
+        for p in report.errors:
+            print(f"ERROR   {p}")
+        for p in report.warnings:
+            print(f"warning {p}")
+        verdict = "OK" if report.ok else f"INVALID ({len(report.errors)} problems)"
+        print(f"{args.dir}: {verdict}: {report.episodes} valid episodes, {report.frames} frames")
+    return 0 if report.ok else 1

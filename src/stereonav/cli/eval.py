@@ -1,0 +1,57 @@
+"""``stereonav eval``: a method on the fixed episodes of some scenes → episodes.jsonl + summary.json."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from stereonav.constants import METHODS
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--method", required=True, choices=METHODS, help="which agent to evaluate")
+    p.add_argument("--checkpoint", default=None, help="model checkpoint (default for snn: the one shipped in the package)")
+    p.add_argument(
+        "--scenes",
+        nargs="+",
+        default=["novel"],
+        help="seen | novel | all | scene names | procedural:STYLE:SEED (N episodes sampled from the name)",
+    )
+    p.add_argument("--episodes-per-scene", type=int, default=10, help="episodes per scene (the fixed ones, in order)")
+    p.add_argument("--out", required=True, type=Path, help="output directory (resumes if it holds episodes.jsonl)")
+    p.add_argument("--resolution", nargs=2, type=int, default=None, metavar=("W", "H"),
+                   help="camera resolution (default: the checkpoint's, else 336 188)")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object on stdout, nothing else")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    from stereonav.errors import StereoNavError
+    from stereonav.evaluation.agents import make_agent
+    from stereonav.evaluation.runner import evaluate, resolve_scenes
+    from stereonav.evaluation.summary import summarize, format_summary
+
+    if args.episodes_per_scene < 1:
+        raise StereoNavError("--episodes-per-scene must be at least 1")
+    scenes = resolve_scenes(args.scenes)
+    agent = make_agent(args.method, args.checkpoint)
+    resolution = tuple(args.resolution) if args.resolution else tuple(getattr(agent, "resolution", (336, 188)))
+    records = evaluate(
+        lambda: agent, args.method, scenes, args.episodes_per_scene, args.out, resolution=resolution,
+        progress=not args.no_progress and not args.json,
+    )
+    records = [r for r in records if r["scene"] in scenes]
+    summary = summarize(records)
+    summary["method"] = args.method
+    summary["checkpoint"] = str(args.checkpoint) if args.checkpoint else None
+    summary["resolution"] = list(resolution)
+    (args.out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    if args.json:
+        json.dump(summary, sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        print(format_summary(summary))
+        print(f"\nwrote {args.out / 'episodes.jsonl'} and {args.out / 'summary.json'}")
+    return 0

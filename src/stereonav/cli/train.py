@@ -1,0 +1,88 @@
+"""``stereonav train``: train one method on a demonstration dataset (the modular recipe for snn).
+
+Multi-GPU / multi-node: ``torchrun --nproc_per_node N -m stereonav.cli.main train ...``.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+
+def _stage_epochs(text: str) -> tuple[str, int]:
+    name, sep, value = text.partition("=")
+    if not sep or not value.strip().isdigit():
+        raise argparse.ArgumentTypeError(f"expected STAGE=N (e.g. perception=3), got {text!r}")
+    return name.strip(), int(value)
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    from stereonav.configs.presets import PRESET_NAMES  # light: dataclasses only
+
+    p.add_argument("--method", required=True,
+                   choices=("snn", "gt-grid", "resnet", "mono-depth", "stereo-depth", "sgbm"),
+                   help="what to train")
+    p.add_argument("--data", required=True, help="dataset directory (from `stereonav collect`)")
+    p.add_argument("--preset", default="cpu", choices=PRESET_NAMES, help="epochs, batch size, resolution")
+    p.add_argument("--out", required=True, help="run directory (checkpoints, logs, curves, model.pt)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out exactly where it stopped")
+    p.add_argument("--no-modular", dest="modular", action="store_false",
+                   help="snn ablation: only the joint stage, from scratch")
+    p.add_argument("--grid", type=int, default=64, choices=(64, 16, 4),
+                   help="snn grid-size ablation: the policy on ground-truth grids of this size")
+    p.add_argument("--epochs", type=_stage_epochs, action="append", default=[], metavar="STAGE=N",
+                   help="override a stage's epoch count (perception, policy, joint, depth); repeatable")
+    p.add_argument("--batch-size", type=int, default=None, help="global batch size (default: the preset's)")
+    p.add_argument("--amp", action=argparse.BooleanOptionalAction, default=None,
+                   help="bf16 autocast (default: the preset's choice)")
+    p.add_argument("--seed", type=int, default=None, help="seed (default: the preset's)")
+    p.add_argument("--num-workers", type=int, default=None, help="DataLoader workers (default: the preset's)")
+    p.add_argument("--device", default="auto", choices=("auto", "cpu", "cuda"), help="where to train")
+    p.add_argument("--stop-after", type=int, default=None, metavar="N",
+                   help="stop after N epochs in this invocation (resumable with --resume)")
+    p.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
+
+
+def resolve_preset(args: argparse.Namespace):
+    """The preset with the command line's overrides applied (what config.json records)."""
+    from stereonav.configs import get_preset
+
+    preset = get_preset(args.preset)
+    train: dict = {}
+    fields = {"perception": "perception_epochs", "policy": "policy_epochs", "joint": "joint_epochs",
+              "depth": "depth_epochs"}
+    for stage, n in args.epochs:
+        if stage not in fields:
+            raise SystemExit(f"stereonav train: --epochs: unknown stage {stage!r} (choose {', '.join(fields)})")
+        train[fields[stage]] = n
+    for arg, name in (("batch_size", "batch_size"), ("amp", "amp"), ("seed", "seed"),
+                      ("num_workers", "num_workers")):
+        if getattr(args, arg) is not None:
+            train[name] = getattr(args, arg)
+    if not args.progress:
+        train["progress"] = False
+    return preset.replace(train=train, model={"grid_n": args.grid})
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from stereonav.train.run import train_method
+
+    preset = resolve_preset(args)
+    summary = train_method(
+        method=args.method,
+        data=Path(args.data),
+        out=Path(args.out),
+        preset=preset,
+        modular=args.modular,
+        grid_n=args.grid,
+        resume=args.resume,
+        device=None if args.device == "auto" else args.device,
+        stop_after_epochs=args.stop_after,
+    )
+    if summary.get("is_main", True):
+        state = "finished" if summary["finished"] else "stopped (continue with --resume)"
+        print(f"stereonav train: {args.method} {state}: {len(summary['history'])} epochs; run directory {args.out}")
+        if summary["finished"]:
+            print(f"stereonav train: model for `stereonav eval`: {summary['model']}")
+    return 0

@@ -1,0 +1,25 @@
+"""Typed configuration presets (``smoke`` / ``cpu`` / ``paper``); see DESIGN.md "Presets"."""
+
+from stereonav.configs.presets import (
+    PRESET_NAMES,
+    DataConfig,
+    EvalConfig,
+    ModelConfig,
+    Preset,
+    TrainConfig,
+    from_dict,
+    get_preset,
+    to_dict,
+)
+
+__all__ = [
+    "PRESET_NAMES",
+    "DataConfig",
+    "EvalConfig",
+    "ModelConfig",
+    "Preset",
+    "TrainConfig",
+    "from_dict",
+    "get_preset",
+    "to_dict",
+]

@@ -1,0 +1,193 @@
+"""The three presets: ``smoke`` (tests, seconds), ``cpu`` (the default), ``paper`` (the paper's numbers).
+
+A preset is a typed, frozen config; ``dataclasses.replace`` derives a variant and
+:func:`to_dict` / :func:`from_dict` round-trip it through the ``config.json`` every run saves
+beside its outputs. Only numbers that differ between presets live here; the fixed
+conventions (camera, grid, robot) are in :mod:`stereonav.geometry`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+PRESET_NAMES = ("smoke", "cpu", "paper")
+
+
+@dataclass(frozen=True)
+class DataConfig:
+    """What to collect: the demonstration dataset of the seen scenes."""
+
+    resolution: tuple[int, int] = (336, 188)
+    """Image size ``(width, height)`` rendered and trained on (672×376 native, 336×188 on CPU)."""
+    episodes_per_scene: int = 10
+    """Expert demonstrations collected in each seen scene (the paper: 100)."""
+    scenes: str = "seen"
+    """Which scenes demonstrations come from (only ``seen`` ever, by the paper's protocol)."""
+    max_steps: int = 500
+    """Step limit of an episode (Habitat's 500)."""
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Sizes that the model builders read (architecture details are fixed in the model code)."""
+
+    grid_n: int = 64
+    """Voxels per side of the occupancy grid the perception predicts / the policy reads (64, 16, 4)."""
+    alpha: float = 0.1
+    """Weight of the policy loss in the joint stage, L = L_p + alpha · L_o (paper §IV-C)."""
+    pretrained: str | None = None
+    """Optional local path (or loader name) of pretrained backbone weights; none can be downloaded here."""
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Optimisation: stages, epochs, batches. The paper: Adam, lr 1e-3, 150 / 50 / 300 epochs, 80/20 split."""
+
+    perception_epochs: int = 150
+    """SNN stage 1: the perception module alone, soft-IoU loss on the ground-truth voxels."""
+    policy_epochs: int = 50
+    """SNN stage 2 (the policy alone, on ground-truth grids, MSE); also the policy stage of every baseline."""
+    joint_epochs: int = 300
+    """SNN stage 3: joint fine-tuning with L = L_p + alpha · L_o (the only stage with ``--no-modular``)."""
+    depth_epochs: int = 150
+    """Depth baselines, stage 1: the depth network on ground-truth depth / disparity."""
+    batch_size: int = 16
+    """Global batch size (split evenly across DistributedDataParallel processes)."""
+    lr: float = 1e-3
+    """Adam learning rate (paper §V)."""
+    weight_decay: float = 0.0
+    """Adam weight decay (the paper uses none)."""
+    grad_clip: float | None = None
+    """Clip the gradient's global norm to this value; ``None`` = no clipping."""
+    frame_stride: int = 1
+    """Train on every k-th sample of the training split (consecutive frames of a demo are nearly
+    identical, so a stride trades little information for a k-fold cheaper epoch on a CPU)."""
+    val_frame_stride: int = 1
+    """The same for the validation split."""
+    seed: int = 0
+    """Seeds model initialisation, shuffling and every RNG; a resumed run continues the same stream."""
+    amp: bool = False
+    """bf16 autocast (CPU: AMX-BF16 / AVX-512; CUDA: bf16). Off by default until measured for a model."""
+    num_workers: int = 0
+    """DataLoader worker processes (0 = load in the training process; 2 cores are busy computing)."""
+    progress: bool = True
+    """Show a tqdm progress bar per epoch (on rank 0 only)."""
+    keep_stage_checkpoints: bool = True
+    """Keep the weights at the end of each stage (``checkpoints/stage-<name>.pt``)."""
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """Evaluation on the fixed episode files."""
+
+    episodes_per_scene: int = 10
+    """Fixed episodes per scene (the paper's table: 10)."""
+    max_steps: int = 500
+    """Step limit per episode."""
+
+
+@dataclass(frozen=True)
+class Preset:
+    """One named, complete configuration of a reproduction."""
+
+    name: str
+    """``smoke``, ``cpu`` or ``paper`` (or a derived name)."""
+    description: str
+    """What this preset is for, in one line."""
+    data: DataConfig = field(default_factory=DataConfig)
+    model: ModelConfig = field(default_factory=ModelConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+
+    def replace(self, **sections: Any) -> "Preset":
+        """A copy with some fields of some sections changed: ``p.replace(train={"amp": True})``."""
+        changes = {}
+        for section, values in sections.items():
+            if not hasattr(self, section) or not dataclasses.is_dataclass(getattr(self, section)):
+                changes[section] = values
+                continue
+            changes[section] = dataclasses.replace(getattr(self, section), **values)
+        return dataclasses.replace(self, **changes)
+
+
+def _smoke() -> Preset:
+    return Preset(
+        name="smoke",
+        description="tests and CI: a handful of frames at 96×54, one epoch per stage; runs in seconds",
+        data=DataConfig(resolution=(96, 54), episodes_per_scene=1, max_steps=40),
+        train=TrainConfig(
+            perception_epochs=1, policy_epochs=1, joint_epochs=1, depth_epochs=1, batch_size=4, progress=False
+        ),
+        eval=EvalConfig(episodes_per_scene=1, max_steps=40),
+    )
+
+
+def _cpu() -> Preset:
+    return Preset(
+        name="cpu",
+        description="the default: the whole reproduction on 2 CPU cores in a few hours, 336×188, "
+        "fewer demonstrations and epochs than the paper",
+        data=DataConfig(resolution=(336, 188), episodes_per_scene=8, max_steps=500),
+        train=TrainConfig(
+            perception_epochs=6,
+            policy_epochs=30,
+            joint_epochs=4,
+            depth_epochs=6,
+            batch_size=16,
+            frame_stride=3,
+            val_frame_stride=6,
+        ),
+        eval=EvalConfig(episodes_per_scene=10, max_steps=500),
+    )
+
+
+def _paper() -> Preset:
+    return Preset(
+        name="paper",
+        description="the paper's numbers: 672×376, 100 demonstrations × 5 scenes, 150 / 50 / 300 epochs (a GPU)",
+        data=DataConfig(resolution=(672, 376), episodes_per_scene=100, max_steps=500),
+        train=TrainConfig(
+            perception_epochs=150, policy_epochs=50, joint_epochs=300, depth_epochs=150, batch_size=16, num_workers=4
+        ),
+        eval=EvalConfig(episodes_per_scene=10, max_steps=500),
+    )
+
+
+_BUILDERS = {"smoke": _smoke, "cpu": _cpu, "paper": _paper}
+
+
+def get_preset(name: str) -> Preset:
+    """The named preset (``smoke``, ``cpu``, ``paper``); a fresh object every call."""
+    try:
+        return _BUILDERS[name]()
+    except KeyError:
+        raise ValueError(f"unknown preset {name!r}; choose one of {', '.join(PRESET_NAMES)}") from None
+
+
+def to_dict(preset: Preset) -> dict:
+    """A JSON-ready dict of the whole preset (tuples become lists)."""
+    return dataclasses.asdict(preset)
+
+
+def from_dict(d: dict) -> Preset:
+    """Inverse of :func:`to_dict`; unknown keys are an error (a typo must not pass silently)."""
+
+    def build(cls, values: dict):
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(values) - names
+        if unknown:
+            raise ValueError(f"unknown {cls.__name__} field(s): {', '.join(sorted(unknown))}")
+        kwargs = dict(values)
+        if cls is DataConfig and "resolution" in kwargs:
+            kwargs["resolution"] = tuple(int(v) for v in kwargs["resolution"])
+        return cls(**kwargs)
+
+    d = dict(d)
+    sections = {"data": DataConfig, "model": ModelConfig, "train": TrainConfig, "eval": EvalConfig}
+    kwargs = {k: build(cls, d.pop(k)) for k, cls in sections.items() if k in d}
+    unknown = set(d) - {"name", "description"}
+    if unknown:
+        raise ValueError(f"unknown Preset field(s): {', '.join(sorted(unknown))}")
+    return Preset(**d, **kwargs)

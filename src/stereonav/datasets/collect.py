@@ -1,0 +1,408 @@
+"""Collecting expert demonstrations: worker processes drive the PointNav env with the privileged expert.
+
+Episode ``i`` of scene ``s`` is a pure function of ``(seed, s, i)``: its start/goal pair is drawn
+from a random stream of its own (never the evaluation episodes' stream, and never within 0.5 m of
+an evaluation start whose goal is within 1 m of ours), its lights are randomised from the same
+draw. So ``--resume`` can fill exactly the missing ids, in any order, with any number of workers,
+and get the episodes an uninterrupted run would have written.
+
+Each worker process (``spawn`` context: a fresh interpreter, its own GL context) owns one
+``World`` and writes whole episodes with :class:`~stereonav.datasets.writer.EpisodeWriter`;
+the parent only schedules, counts frames for the progress bar and writes ``meta.json`` and
+``split.json``.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import queue
+import sys
+import time
+import traceback
+import zlib
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from stereonav import constants as K
+from stereonav.datasets import schema as S
+from stereonav.errors import DatasetError, StereoNavError
+
+DEMO_STREAM = "demo"
+"""Seed stream of demonstration episodes (evaluation episodes use ``"eval"``)."""
+EVAL_START_EXCLUSION = 0.5  # metres: no demonstration starts this close to an evaluation start ...
+EVAL_GOAL_EXCLUSION = 1.0  # ... whose goal is this close to the demonstration's goal
+MAX_ATTEMPTS = 8  # start/goal draws per episode before giving up (the expert failed each time)
+
+
+@dataclass(frozen=True)
+class CollectConfig:
+    """Everything that decides what a collection writes (saved in meta.json as ``config``)."""
+
+    scenes: tuple[str, ...]
+    episodes_per_scene: int
+    resolution: tuple[int, int] = (336, 188)
+    seed: int = 0
+    max_steps: int = 500
+    control_period: float = 0.2
+    grid_n: int = 64
+    agent: str = "stereonav.expert:ExpertAgent"
+    """Import path ``module:Class`` of the privileged agent that drives (the expert by default)."""
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["scenes"] = list(self.scenes)
+        d["resolution"] = list(self.resolution)
+        return d
+
+    def identity(self) -> dict:
+        """The fields that must match for ``--resume`` to extend a dataset (not the counts)."""
+        d = self.to_dict()
+        d.pop("episodes_per_scene")
+        d.pop("scenes")
+        d.pop("agent")
+        return d
+
+
+@dataclass
+class CollectResult:
+    out: str
+    written: int = 0
+    skipped_existing: int = 0
+    frames: int = 0
+    seconds: float = 0.0
+    removed_tmp: int = 0
+    failures: list[str] = field(default_factory=list)
+    stepped_frames: int = 0
+    """Frames the workers recorded, including those of discarded (failed) attempts."""
+    startup_seconds: float = 0.0
+    """From the start until the first frame arrived (worker start, imports, scene build, GL context)."""
+
+    @property
+    def frames_per_second(self) -> float:
+        """Kept frames per wall-clock second, start-up included."""
+        return self.frames / self.seconds if self.seconds > 0 else 0.0
+
+    @property
+    def steady_frames_per_second(self) -> float:
+        """Recorded frames per second once the workers are running (start-up excluded)."""
+        busy = self.seconds - self.startup_seconds
+        return self.stepped_frames / busy if busy > 0 else 0.0
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["frames_per_second"] = self.frames_per_second
+        d["steady_frames_per_second"] = self.steady_frames_per_second
+        return d
+
+
+# -- episode sampling -----------------------------------------------------------------------------
+def episode_rng(seed: int, scene: str, index: int, attempt: int) -> np.random.Generator:
+    """The random stream of one demonstration episode (independent of every other episode)."""
+    return np.random.default_rng([seed, zlib.crc32(f"{DEMO_STREAM}:{scene}".encode()), index, attempt])
+
+
+def eval_starts_goals(scene: str) -> np.ndarray:
+    """(N, 4) start xy and goal xy of the shipped evaluation episodes of ``scene`` (empty if none)."""
+    try:
+        from stereonav.envs.episodes import load_episodes
+
+        eps = load_episodes(scene)
+    except (StereoNavError, OSError, ImportError, KeyError, ValueError):
+        return np.zeros((0, 4))
+    return np.array([[e.start[0], e.start[1], e.goal[0], e.goal[1]] for e in eps], dtype=np.float64).reshape(-1, 4)
+
+
+def overlaps_evaluation(start_xy, goal_xy, eval_sg: np.ndarray) -> bool:
+    """True when (start, goal) is close to an evaluation episode: start within 0.5 m and goal within 1 m."""
+    if eval_sg.size == 0:
+        return False
+    ds = np.hypot(eval_sg[:, 0] - start_xy[0], eval_sg[:, 1] - start_xy[1])
+    dg = np.hypot(eval_sg[:, 2] - goal_xy[0], eval_sg[:, 3] - goal_xy[1])
+    return bool(np.any((ds < EVAL_START_EXCLUSION) & (dg < EVAL_GOAL_EXCLUSION)))
+
+
+def sample_demo_episode(scene: str, occ, seed: int, index: int, attempt: int, eval_sg: np.ndarray):
+    """The ``attempt``-th candidate episode for demonstration ``index`` of ``scene``."""
+    from stereonav.envs.episodes import sample_episode
+
+    rng = episode_rng(seed, scene, index, attempt)
+    for _ in range(100):
+        ep = sample_episode(scene, occ, rng, episode_id=S.episode_id(index))
+        if not overlaps_evaluation(ep.start[:2], ep.goal, eval_sg):
+            return ep
+    raise StereoNavError(f"{scene}: every sampled demonstration episode overlaps an evaluation episode")
+
+
+# -- the worker ------------------------------------------------------------------------------------
+_WORKER: dict[str, Any] = {}
+
+
+def _init_worker(out: str, config: dict, progress_queue) -> None:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    _WORKER.clear()
+    _WORKER.update(out=Path(out), config=config, queue=progress_queue, world=None, envs={}, eval_sg={})
+
+
+def _worker_env(scene: str):
+    """The worker's env for ``scene`` (all envs of a worker share one World, hence one GL context)."""
+    from stereonav.envs import PointNavEnv
+    from stereonav.geometry.camera import CameraSpec
+    from stereonav.geometry.robot import RobotSpec
+    from stereonav.sim.world import World
+
+    cfg = _WORKER["config"]
+    if _WORKER["world"] is None:
+        camera = CameraSpec(*cfg["resolution"])
+        _WORKER["world"] = World(camera, RobotSpec(control_period=cfg["control_period"]))
+    _WORKER["world"].load(scene)  # a no-op when it is already the loaded scene
+    env = _WORKER["envs"].get(scene)
+    if env is None:
+        env = _WORKER["envs"][scene] = PointNavEnv(
+            scene=scene,
+            resolution=tuple(cfg["resolution"]),
+            with_depth=True,
+            max_steps=cfg["max_steps"],
+            end_on_collision=True,
+            control_period=cfg["control_period"],
+            world=_WORKER["world"],
+        )
+    return env
+
+
+def _make_agent(path: str):
+    import importlib
+
+    module, _, name = path.partition(":")
+    try:
+        cls = getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError) as exc:
+        raise StereoNavError(f"cannot load the collection agent {path!r}: {exc}") from exc
+    return cls()
+
+
+def collect_episode(scene: str, index: int) -> dict:
+    """Run the expert on episode ``index`` of ``scene`` and write it. Runs inside a worker process."""
+    from stereonav.datasets.writer import EpisodeWriter
+    from stereonav.geometry.grid import GridSpec, voxelize_depth
+
+    cfg = _WORKER["config"]
+    out: Path = _WORKER["out"]
+    progress = _WORKER["queue"]
+    env = _worker_env(scene)
+    grid = GridSpec(n=cfg["grid_n"])
+    if scene not in _WORKER["eval_sg"]:
+        _WORKER["eval_sg"][scene] = eval_starts_goals(scene)
+    occ = env.occupancy_map
+    last_reason = ""
+    for attempt in range(MAX_ATTEMPTS):
+        episode = sample_demo_episode(scene, occ, cfg["seed"], index, attempt, _WORKER["eval_sg"][scene])
+        agent = _make_agent(cfg["agent"])
+        obs, info = env.reset(options={"episode": episode})
+        info = dict(info, occupancy_map=occ)
+        agent.reset(info)
+        with EpisodeWriter(out, scene, index, env.camera, grid) as writer:
+            while True:
+                action = env.robot.clip_action(agent.act(obs, info)).astype(np.float32)
+                writer.add_frame(
+                    left=obs[K.LEFT],
+                    right=obs[K.RIGHT],
+                    depth=obs[K.DEPTH],
+                    voxels=voxelize_depth(obs[K.DEPTH], env.camera, grid),
+                    goal=obs[K.GOAL],
+                    action=action,
+                    pose=info["pose"],
+                )
+                progress.put(1)  # one small message per frame: the bar's frames/s
+                obs, _, terminated, truncated, info = env.step(action)
+                if terminated or truncated:
+                    break
+            if info["success"]:
+                writer.commit(
+                    start=episode.start,
+                    goal_xy=episode.goal,
+                    geodesic_distance=episode.geodesic_distance,
+                    light_seed=episode.light_seed,
+                    success=True,
+                    path_length=info["path_length"],
+                    collisions=info["collisions"],
+                    extra_attrs={"attempt": attempt, "seed": cfg["seed"], "spl": float(info.get("spl", 0.0))},
+                )
+                return {"key": S.episode_key(scene, S.episode_id(index)), "frames": len(writer), "attempt": attempt}
+            last_reason = "collision" if info["collided"] else f"not at the goal after {info['steps']} steps"
+            # leaving the block without commit deletes the temporary file; draw another pair
+    raise StereoNavError(
+        f"expert failed {MAX_ATTEMPTS} times on episode {S.episode_key(scene, S.episode_id(index))} (last: {last_reason})"
+    )
+
+
+def _run_task(scene: str, index: int) -> dict:
+    try:
+        return collect_episode(scene, index)
+    except Exception as exc:  # noqa: BLE001 - reported to the parent with the episode it concerns
+        return {"key": S.episode_key(scene, S.episode_id(index)), "error": f"{exc}", "traceback": traceback.format_exc()}
+
+
+# -- the parent ------------------------------------------------------------------------------------
+def resolve_scenes(names: list[str], allow_novel: bool = False) -> list[str]:
+    """``seen`` / explicit names → scene names; novel scenes are refused (they are for testing only)."""
+    from stereonav.sim.scenes import get_scene, scenes_for_split
+
+    out: list[str] = []
+    for name in names:
+        for scene in scenes_for_split(name) if name in ("seen", "novel", "all") else [name]:
+            spec = get_scene(scene)
+            if spec.split == K.NOVEL and not allow_novel:
+                raise StereoNavError(
+                    f"scene {scene!r} is a novel (held-out) scene: demonstrations come only from seen scenes "
+                    "(pass --allow-novel to override)"
+                )
+            if scene not in out:
+                out.append(scene)
+    return out
+
+
+def prepare_output(out: Path, config: CollectConfig, resume: bool) -> tuple[set[str], int]:
+    """Create or check ``out``; returns (keys already written, temporary files removed)."""
+    from stereonav.datasets.reader import read_episode_info, read_meta, temporary_files
+    from stereonav.datasets.writer import make_meta, write_meta
+    from stereonav.geometry.camera import CameraSpec
+    from stereonav.geometry.grid import GridSpec
+    from stereonav.geometry.robot import RobotSpec
+    from stereonav.datasets.reader import episode_files
+
+    out = Path(out)
+    meta_path = out / S.META_FILE
+    existing: set[str] = set()
+    removed = 0
+    if meta_path.exists():
+        if not resume:
+            raise DatasetError(f"{out} already holds a dataset: pass --resume to continue it, or choose another --out")
+        meta = read_meta(out)
+        old = meta.get("config", {})
+        old_identity = {k: old.get(k) for k in config.identity()}
+        if old_identity != config.identity():
+            diff = {k: (old_identity[k], v) for k, v in config.identity().items() if old_identity[k] != v}
+            raise DatasetError(f"{out}: --resume with different settings than the dataset was made with: {diff} (was, now)")
+        for tmp in temporary_files(out):
+            tmp.unlink(missing_ok=True)
+            removed += 1
+        for path in episode_files(out):
+            existing.add(read_episode_info(path).key)
+        scenes = list(meta["scenes"]) + [s for s in config.scenes if s not in meta["scenes"]]
+        meta["scenes"] = scenes
+        meta["config"] = dict(config.to_dict(), scenes=scenes,
+                              episodes_per_scene=max(config.episodes_per_scene, old.get("episodes_per_scene", 0)))
+        write_meta(out, meta)
+    else:
+        if out.exists() and any(out.iterdir()) and not resume:
+            raise DatasetError(f"{out} exists and is not empty (and holds no dataset): choose another --out")
+        camera = CameraSpec(*config.resolution)
+        meta = make_meta(camera, GridSpec(n=config.grid_n), RobotSpec(control_period=config.control_period),
+                         list(config.scenes), config.to_dict())
+        write_meta(out, meta)
+    return existing, removed
+
+
+def refresh_split(out: Path) -> dict[str, list[str]]:
+    """Rewrite ``split.json`` from the episodes on disk."""
+    from stereonav.datasets.reader import scan_episodes
+    from stereonav.datasets.writer import write_split
+
+    split: dict[str, list[str]] = {K.TRAIN: [], K.VAL: []}
+    for e in scan_episodes(out):
+        split.setdefault(e.split, []).append(e.key)
+    write_split(out, split)
+    return split
+
+
+def collect(
+    out: Path,
+    config: CollectConfig,
+    workers: int = 2,
+    resume: bool = False,
+    progress: bool = True,
+    on_episode: Callable[[dict], None] | None = None,
+) -> CollectResult:
+    """Collect the missing episodes ``0..episodes_per_scene-1`` of every scene into ``out``."""
+    out = Path(out)
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    if config.episodes_per_scene < 1:
+        raise ValueError(f"episodes_per_scene must be >= 1, got {config.episodes_per_scene}")
+    existing, removed = prepare_output(out, config, resume)
+    tasks = [
+        (scene, i)
+        for scene in config.scenes
+        for i in range(config.episodes_per_scene)
+        if S.episode_key(scene, S.episode_id(i)) not in existing
+    ]
+    result = CollectResult(out=str(out), skipped_existing=len(existing), removed_tmp=removed)
+    t0 = time.perf_counter()
+    if tasks:
+        _run_pool(out, config, tasks, workers, progress, result, on_episode)
+    result.seconds = time.perf_counter() - t0
+    refresh_split(out)
+    if result.failures:
+        raise StereoNavError(
+            f"{len(result.failures)} episodes could not be collected (the rest are saved; --resume retries): "
+            + "; ".join(result.failures[:3])
+        )
+    return result
+
+
+def _run_pool(out, config, tasks, workers, show_progress, result, on_episode) -> None:
+    from tqdm import tqdm
+
+    ctx = mp.get_context("spawn")
+    progress_queue = ctx.Queue()
+    bar = tqdm(total=len(tasks), unit="ep", desc="collect", disable=not show_progress, file=sys.stderr,
+               dynamic_ncols=True, smoothing=0.1)
+    recorded = 0  # frames stepped, including those of discarded attempts (what the machine did)
+    t0 = time.perf_counter()
+    first_frame_at = None
+
+    def drain() -> None:
+        nonlocal recorded, first_frame_at
+        while True:
+            try:
+                recorded += progress_queue.get_nowait()
+            except queue.Empty:
+                return
+            if first_frame_at is None:
+                first_frame_at = time.perf_counter()
+
+    with ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=ctx, initializer=_init_worker,
+                             initargs=(str(out), config.to_dict(), progress_queue)) as pool:
+        pending = {pool.submit(_run_task, scene, i) for scene, i in tasks}
+        try:
+            while pending:
+                done, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+                drain()
+                for fut in done:
+                    res = fut.result()
+                    if "error" in res:
+                        result.failures.append(f"{res['key']}: {res['error']}")
+                        print(f"collect: episode {res['key']} failed:\n{res['traceback']}", file=sys.stderr)
+                    else:
+                        result.written += 1
+                        result.frames += res["frames"]
+                        if on_episode is not None:
+                            on_episode(res)
+                    bar.update(1)
+                if first_frame_at is not None:  # rate since the workers started producing (start-up excluded)
+                    elapsed = max(time.perf_counter() - first_frame_at, 1e-9)
+                    bar.set_postfix_str(f"{recorded / elapsed:.1f} frames/s, {result.frames} frames kept")
+        except BaseException:
+            for fut in pending:
+                fut.cancel()
+            raise
+        finally:
+            bar.close()
+    drain()
+    result.stepped_frames = recorded
+    result.startup_seconds = (first_frame_at - t0) if first_frame_at is not None else 0.0

@@ -1,0 +1,24 @@
+"""Evaluation: PointNav metrics (SR, SPL, NE), episode runs, per-scene tables and the report.
+
+Kept import-light: submodules that need the simulator or torch are imported where used.
+"""
+
+from stereonav.evaluation.metrics import (
+    SUCCESS_DISTANCE,
+    aggregate,
+    aggregate_by_split,
+    episode_metrics,
+    is_success,
+    navigation_error,
+    spl,
+)
+
+__all__ = [
+    "SUCCESS_DISTANCE",
+    "aggregate",
+    "aggregate_by_split",
+    "episode_metrics",
+    "is_success",
+    "navigation_error",
+    "spl",
+]

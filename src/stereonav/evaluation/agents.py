@@ -1,0 +1,36 @@
+"""Method name (+ checkpoint) → an Agent, for ``stereonav eval`` and ``stereonav demo``."""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+from stereonav.agents import Agent
+from stereonav.errors import CheckpointError
+
+SHIPPED_SNN = "snn_cpu.pt"
+
+
+def shipped_checkpoint(method: str = "snn") -> Path:
+    """The checkpoint inside the package (only SNN ships one)."""
+    if method != "snn":
+        raise CheckpointError(f"no checkpoint ships for method {method!r}: pass --checkpoint PATH")
+    path = Path(str(resources.files("stereonav") / "assets" / "checkpoints" / SHIPPED_SNN))
+    if not path.is_file():
+        raise CheckpointError(f"the shipped SNN checkpoint is missing ({path}); pass --checkpoint PATH")
+    return path
+
+
+def make_agent(method: str, checkpoint: str | Path | None = None, resolution: tuple[int, int] | None = None) -> Agent:
+    if method == "expert":
+        from stereonav.expert import ExpertAgent
+
+        return ExpertAgent()
+    from stereonav.policy.agent import LearnedAgent
+    from stereonav.policy.checkpoint import load_checkpoint
+
+    path = Path(checkpoint) if checkpoint else shipped_checkpoint(method)
+    if not path.is_file():
+        raise CheckpointError(f"checkpoint not found: {path}")
+    model, config, _extra = load_checkpoint(path, expected_method=method)
+    return LearnedAgent.from_config(model, config)

@@ -1,0 +1,158 @@
+"""PointNav measures (Habitat-style): success, SPL, navigation error, and their aggregation.
+
+Pure functions of an episode's end state; the environment calls :func:`spl` and
+:func:`navigation_error` when an episode ends, the evaluation tables call :func:`aggregate`.
+
+Definitions (Anderson et al. 2018, "On Evaluation of Embodied Navigation Agents"):
+
+* success ``S`` = 1 when the robot's centre ends within ``SUCCESS_DISTANCE`` (0.36 m, twice the
+  robot radius, as in the Habitat challenge) of the goal — the environment may also end an
+  episode as a failure for other reasons (a collision), so functions below take ``S`` as given;
+* ``SPL = S · ℓ / max(p, ℓ)`` with ℓ the geodesic shortest-path length from start to goal
+  (``stereonav.navigation.geodesic.geodesic_distance``) and p the distance the robot travelled;
+* ``NE`` = Euclidean distance from the robot's centre to the goal at the end of a failed
+  episode, 0 for a success.
+
+An episode record (a dict) carries at least ``"success"``, ``"spl"`` and ``"navigation_error"``
+(and ``"scene"`` for per-scene tables); :func:`episode_metrics` makes one.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+
+import numpy as np
+
+SUCCESS_DISTANCE = 0.36
+"""Metres: success radius around the goal (2 × the 0.18 m robot radius)."""
+
+RECORD_KEYS = {"SR": "success", "SPL": "spl", "NE": "navigation_error"}
+"""Aggregated metric name → the episode-record key it averages."""
+
+
+def _finite_nonnegative(value: float, name: str) -> float:
+    v = float(value)
+    if math.isnan(v) or v < 0:
+        raise ValueError(f"{name} must be a number >= 0, got {value!r}")
+    return v
+
+
+def is_success(distance_to_goal: float, success_distance: float = SUCCESS_DISTANCE) -> bool:
+    """``distance_to_goal ≤ success_distance`` (metres, robot centre to goal)."""
+    return _finite_nonnegative(distance_to_goal, "distance_to_goal") <= success_distance
+
+
+def spl(success: bool | float, geodesic_distance: float, path_length: float) -> float:
+    """Success weighted by Path Length: ``S · ℓ / max(p, ℓ)``, in [0, 1].
+
+    ``ℓ == 0`` (start on the goal) gives ``S``. An unreachable goal (``ℓ = inf``) or a NaN / negative
+    ℓ or p raises ``ValueError``: evaluation episodes are sampled reachable, so such an episode is a
+    bug in the episode file, and averaging it in as 0 (or dropping it) would silently change a table.
+    """
+    s = float(bool(success))
+    ell = _finite_nonnegative(geodesic_distance, "geodesic_distance")
+    if math.isinf(ell):
+        raise ValueError(
+            "SPL is undefined for an unreachable goal (geodesic_distance = inf): "
+            "every evaluation episode must have a finite shortest path"
+        )
+    p = _finite_nonnegative(path_length, "path_length")
+    if math.isinf(p):
+        raise ValueError(f"path_length must be finite, got {path_length!r}")
+    if ell == 0.0:
+        return s
+    return s * ell / max(p, ell)
+
+
+def navigation_error(success: bool | float, distance_to_goal: float) -> float:
+    """NE: the final Euclidean distance to the goal for a failed episode, 0 for a success."""
+    d = _finite_nonnegative(distance_to_goal, "distance_to_goal")
+    return 0.0 if bool(success) else d
+
+
+def path_length(positions) -> float:
+    """Distance travelled along a (T, 2) or (T, 3) trajectory (x, y[, yaw]): the p of SPL."""
+    xy = np.asarray(positions, dtype=np.float64)
+    if xy.ndim != 2 or xy.shape[1] < 2:
+        raise ValueError(f"positions must be (T, 2) or (T, 3), got shape {xy.shape}")
+    if len(xy) < 2:
+        return 0.0
+    return float(np.linalg.norm(np.diff(xy[:, :2], axis=0), axis=1).sum())
+
+
+def episode_metrics(
+    distance_to_goal: float,
+    geodesic_distance: float,
+    path_length: float,
+    success: bool | None = None,
+    success_distance: float = SUCCESS_DISTANCE,
+) -> dict[str, float | bool]:
+    """The three measures of one finished episode as a record fragment.
+
+    ``success`` is the environment's verdict (a collision can end an episode as a failure inside
+    the success radius); when None it is decided from ``distance_to_goal`` alone.
+    """
+    s = is_success(distance_to_goal, success_distance) if success is None else bool(success)
+    return {
+        "success": s,
+        "spl": spl(s, geodesic_distance, path_length),
+        "navigation_error": navigation_error(s, distance_to_goal),
+    }
+
+
+def mean_and_standard_error(values: Iterable[float]) -> tuple[float, float]:
+    """``(mean, s / √n)`` with ``s`` the sample standard deviation (ddof = 1); s.e. is 0 for n = 1."""
+    x = np.asarray(list(values), dtype=np.float64)
+    if x.size == 0:
+        raise ValueError("cannot average zero episodes")
+    if not np.all(np.isfinite(x)):
+        raise ValueError(f"values to average must be finite, got {x[~np.isfinite(x)][:3].tolist()}")
+    se = float(x.std(ddof=1) / math.sqrt(x.size)) if x.size > 1 else 0.0
+    return float(x.mean()), se
+
+
+def aggregate(records: Sequence[Mapping]) -> dict[str, dict[str, float]]:
+    """``{"SR": {"mean", "se", "n"}, "SPL": {...}, "NE": {...}}`` over episode records.
+
+    Each record needs ``"success"``, ``"spl"`` and ``"navigation_error"``; SR is the mean of the
+    success flags. Standard error = sample std / √n (0 for a single episode). Raises
+    ``ValueError`` on no records or a record missing a key (naming the record).
+    """
+    records = list(records)
+    if not records:
+        raise ValueError("aggregate() needs at least one episode record")
+    out: dict[str, dict[str, float]] = {}
+    for metric, key in RECORD_KEYS.items():
+        values = []
+        for i, r in enumerate(records):
+            if key not in r:
+                raise ValueError(f"episode record {i} ({r.get('scene', '?')}/{r.get('episode_id', '?')}) has no {key!r}")
+            values.append(float(r[key]))
+        mean, se = mean_and_standard_error(values)
+        out[metric] = {"mean": mean, "se": se, "n": len(values)}
+    return out
+
+
+def aggregate_by_split(records: Sequence[Mapping], scene_splits: Mapping[str, str]) -> dict:
+    """Per-scene and per-split tables: ``{"per_scene": {scene: agg}, "seen": agg, "novel": agg, "all": agg}``.
+
+    ``scene_splits`` maps scene name → ``"seen"`` / ``"novel"``. Split averages pool the split's
+    episodes (with equal episodes per scene this equals the mean of the per-scene means); a split
+    without episodes is left out. Records need ``"scene"``; an unmapped scene raises ``ValueError``.
+    """
+    by_scene: dict[str, list[Mapping]] = {}
+    for i, r in enumerate(records):
+        if "scene" not in r:
+            raise ValueError(f"episode record {i} has no 'scene'")
+        if r["scene"] not in scene_splits:
+            raise ValueError(f"scene {r['scene']!r} is not in the scene → split mapping ({sorted(scene_splits)})")
+        by_scene.setdefault(r["scene"], []).append(r)
+    out: dict = {"per_scene": {s: {"split": scene_splits[s], **aggregate(rs)} for s, rs in by_scene.items()}}
+    for split in ("seen", "novel"):
+        rs = [r for s, group in by_scene.items() if scene_splits[s] == split for r in group]
+        if rs:
+            out[split] = aggregate(rs)
+    if records:
+        out["all"] = aggregate(records)
+    return out

@@ -1,0 +1,161 @@
+"""Run any agent through the fixed episodes of some scenes; one JSON line per episode; resumable.
+
+The loop is the same for every method (learned or privileged), with the same episodes, seeds and
+lights, so the numbers are comparable::
+
+    obs, info = env.reset(options={"episode": ep})
+    agent.reset(info (+ the global map for a privileged agent))
+    until done: obs, ..., info = env.step(agent.act(obs, info))
+
+``episodes.jsonl`` is appended and fsync'ed one line at a time; an interrupted evaluation resumes
+by skipping the (scene, episode_id) pairs already there (a torn last line is dropped).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+from typing import Callable, Iterable
+
+import numpy as np
+
+from stereonav import constants as K
+from stereonav.agents import Agent
+
+EPISODES_FILE = "episodes.jsonl"
+
+
+def resolve_scenes(spec: Iterable[str]) -> list[str]:
+    """``seen`` / ``novel`` / ``all`` / scene names / ``procedural:STYLE:SEED`` → scene names, in order."""
+    from stereonav.sim.scenes import get_scene, scenes_for_split
+
+    out: list[str] = []
+    for s in spec:
+        names = scenes_for_split(s) if s in (K.SEEN, K.NOVEL, "all") else [get_scene(s).name]
+        out.extend(n for n in names if n not in out)
+    return out
+
+
+def read_records(path: Path) -> list[dict]:
+    """Episode records of a JSONL file, dropping a torn (unterminated or unparsable) last line."""
+    path = Path(path)
+    if not path.exists():
+        return []
+    records = []
+    with open(path) as f:
+        for line in f:
+            if not line.endswith("\n"):
+                break
+            try:
+                records.append(json.loads(line))
+            except json.JSONDecodeError:
+                break
+    return records
+
+
+def _rewrite_clean(path: Path, records: list[dict]) -> None:
+    tmp = path.with_suffix(".jsonl.tmp")
+    with open(tmp, "w") as f:
+        for r in records:
+            f.write(json.dumps(r) + "\n")
+    os.replace(tmp, path)
+
+
+def run_episode(env, agent: Agent, episode, record_trajectory: bool = True) -> dict:
+    t0 = time.perf_counter()
+    obs, info = env.reset(options={"episode": episode})
+    reset_info = dict(info)
+    if getattr(agent, "privileged", False):
+        reset_info["occupancy_map"] = env.occupancy_map
+    agent.reset(reset_info)
+    trajectory = [info["pose"].tolist()]
+    while True:
+        action = agent.act(obs, info)
+        obs, _, terminated, truncated, info = env.step(action)
+        if record_trajectory:
+            trajectory.append([round(float(v), 4) for v in info["pose"]])
+        if terminated or truncated:
+            break
+    return {
+        "scene": episode.scene,
+        "episode_id": episode.episode_id,
+        "success": bool(info["success"]),
+        "spl": float(info["spl"]),
+        "navigation_error": float(info["navigation_error"]),
+        "collisions": int(info["collisions"]),
+        "path_length": float(info["path_length"]),
+        "geodesic_distance": float(episode.geodesic_distance),
+        "steps": int(info["steps"]),
+        "wall_time": time.perf_counter() - t0,
+        "start": list(episode.start),
+        "goal": list(episode.goal),
+        "trajectory": trajectory,
+    }
+
+
+def evaluate(
+    make_agent: Callable[[], Agent],
+    method: str,
+    scenes: list[str],
+    episodes_per_scene: int,
+    out_dir: Path,
+    resolution: tuple[int, int] = (336, 188),
+    progress: bool = True,
+    end_on_collision: bool = True,
+) -> list[dict]:
+    """Evaluate and return all records (old and new) of ``out_dir/episodes.jsonl``."""
+    from tqdm import tqdm
+
+    from stereonav.envs import PointNavEnv
+    from stereonav.envs.episodes import episodes_for_scene
+    from stereonav.sim.scenes import get_scene
+    from stereonav.sim.world import World
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / EPISODES_FILE
+    records = read_records(path)
+    _rewrite_clean(path, records)  # drops a torn last line before appending
+    done = {(r["scene"], r["episode_id"]) for r in records}
+
+    agent = make_agent()
+    needs = set(getattr(agent, "needs", ()))
+    from stereonav.geometry.camera import CameraSpec
+    from stereonav.geometry.robot import RobotSpec
+
+    world = World(CameraSpec(*resolution), RobotSpec())
+    plan = []
+    for scene in scenes:
+        eps = episodes_for_scene(scene, episodes_per_scene, world=world)
+        plan.extend((scene, ep) for ep in eps if (scene, ep.episode_id) not in done)
+    bar = tqdm(total=len(plan), desc=f"eval {method}", unit="ep", disable=not progress, dynamic_ncols=True)
+    envs: dict[str, object] = {}
+    try:
+        with open(path, "a") as f:
+            for scene, ep in plan:
+                if scene not in envs:
+                    envs[scene] = PointNavEnv(
+                        scene=scene,
+                        resolution=resolution,
+                        with_depth=K.DEPTH in needs,
+                        with_voxels=K.VOXELS in needs,
+                        grid_n=getattr(agent, "grid_n", 64),
+                        end_on_collision=end_on_collision,
+                        world=world,
+                    )
+                rec = run_episode(envs[scene], agent, ep)
+                rec["method"] = method
+                rec["split"] = get_scene(scene).split
+                f.write(json.dumps(rec) + "\n")
+                f.flush()
+                os.fsync(f.fileno())
+                records.append(rec)
+                sr = np.mean([r["success"] for r in records])
+                bar.set_postfix(scene=scene, SR=f"{sr:.2f}")
+                bar.update(1)
+    finally:
+        bar.close()
+        world.close()
+    return records

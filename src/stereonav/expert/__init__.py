@@ -1,0 +1,6 @@
+"""The privileged expert (A* on the global map + pure-pursuit follower) and a kinematic rollout on a map."""
+
+from stereonav.expert.agent import ExpertAgent, ExpertConfig
+from stereonav.expert.rollout import rollout_on_map
+
+__all__ = ["ExpertAgent", "ExpertConfig", "rollout_on_map"]

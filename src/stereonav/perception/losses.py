@@ -1,0 +1,60 @@
+"""The soft-IoU occupancy loss of StereoVoxelNet / StereoNavNet, and grid pooling for its targets."""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+
+
+def soft_iou(pred: torch.Tensor, target: torch.Tensor, smooth: float = 1.0) -> torch.Tensor:
+    """Soft intersection-over-union ``(Σ p·g + s) / (Σ (p + g − p·g) + s)`` over the whole batch.
+
+    ``pred`` holds probabilities, ``target`` 0/1 (or soft) occupancies of the same shape. The sums
+    run over every voxel of every sample, as in the authors' code; ``smooth`` (1) keeps an empty
+    prediction of an empty grid at IoU 1.
+    """
+    if pred.shape != target.shape:
+        raise ValueError(f"prediction shape {tuple(pred.shape)} does not match target shape {tuple(target.shape)}")
+    pred = pred.float()
+    target = target.float()
+    intersection = (pred * target).sum()
+    union = (pred + target - pred * target).sum()
+    return (intersection + smooth) / (union + smooth)
+
+
+def soft_iou_loss(pred: torch.Tensor, target: torch.Tensor, smooth: float = 1.0) -> torch.Tensor:
+    """``1 − soft_iou``: the paper's L_p for one grid level."""
+    return 1.0 - soft_iou(pred, target, smooth)
+
+
+def max_pool_grid(voxels: torch.Tensor, n: int) -> torch.Tensor:
+    """Max-pool occupancy (B, N, N, N) to (B, n, n, n); the torch twin of ``geometry.grid.pool_grid``."""
+    if voxels.ndim != 4 or len(set(voxels.shape[1:])) != 1:
+        raise ValueError(f"voxels must be (B, N, N, N), got shape {tuple(voxels.shape)}")
+    big = voxels.shape[-1]
+    if big % n:
+        raise ValueError(f"cannot pool a {big}³ grid to {n}³: {n} does not divide {big}")
+    if big == n:
+        return voxels.float()
+    return F.max_pool3d(voxels.float().unsqueeze(1), kernel_size=big // n).squeeze(1)
+
+
+def multilevel_iou_loss(
+    preds: dict[int, torch.Tensor], voxels: torch.Tensor, weights: dict[int, float] | None = None
+) -> tuple[torch.Tensor, dict[str, float]]:
+    """Σ_levels w_s · (1 − IoU(pred_s, maxpool_s(GT))) with equal weights summing to 1 by default.
+
+    The authors weight their four levels 0.25 each (``model_loss`` in their code). Returns the loss
+    and per-level IoUs for logging (``iou_8``, ``iou_64``, …).
+    """
+    if not preds:
+        raise ValueError("no predicted grid levels")
+    weights = weights or {s: 1.0 / len(preds) for s in preds}
+    total = voxels.new_zeros((), dtype=torch.float32)
+    logs: dict[str, float] = {}
+    for size, pred in preds.items():
+        target = max_pool_grid(voxels, size)
+        iou = soft_iou(pred, target)
+        total = total + weights[size] * (1.0 - iou)
+        logs[f"iou_{size}"] = float(iou.detach())
+    return total, logs

@@ -1,0 +1,1 @@
+"""MobileStereoNet-3D: group-wise correlation volume, 3-D hourglasses, soft-argmin disparity."""

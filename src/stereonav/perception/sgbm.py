@@ -1,0 +1,150 @@
+"""Classical stereo: OpenCV semi-global block matching → disparity → depth → voxels (no learning).
+
+The classical baseline the paper discusses: ``cv2.StereoSGBM`` (3-way mode) on the rectified
+pair, disparity → depth ``z = f·B / (d + doffs)`` (``doffs`` = 0 for our rig whose principal
+points coincide; Middlebury pairs have one), back-projection of the valid pixels and binning
+into the same :class:`GridSpec` as the ground truth (floor band excluded).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from stereonav.geometry.camera import CameraSpec
+from stereonav.geometry.grid import GridSpec, voxelize_points
+
+
+@dataclass
+class SGBMParams:
+    """OpenCV StereoSGBM settings; ``None`` penalties take OpenCV's recommended 8·3·b² and 32·3·b²."""
+
+    num_disparities: int = 64
+    """Search range in pixels (multiple of 16); 64 at 336 px wide reaches z = fx·B/64 ≈ 0.3 m."""
+    block_size: int = 5
+    min_disparity: int = 0
+    p1: int | None = None
+    p2: int | None = None
+    uniqueness_ratio: int = 10
+    speckle_window_size: int = 100
+    speckle_range: int = 2
+    disp12_max_diff: int = 1
+    pre_filter_cap: int = 63
+    mode: str = "sgbm_3way"
+    """``sgbm`` (5 paths), ``sgbm_3way`` (faster) or ``hh`` (full 8 paths)."""
+
+    def __post_init__(self) -> None:
+        if self.num_disparities <= 0 or self.num_disparities % 16:
+            raise ValueError(f"num_disparities must be a positive multiple of 16, got {self.num_disparities}")
+        if self.block_size < 1 or self.block_size % 2 == 0:
+            raise ValueError(f"block_size must be odd and positive, got {self.block_size}")
+        if self.mode not in ("sgbm", "sgbm_3way", "hh"):
+            raise ValueError(f"mode must be sgbm, sgbm_3way or hh, got {self.mode!r}")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def for_camera(cls, camera: CameraSpec, min_depth: float = 0.3, **kwargs) -> "SGBMParams":
+        """Enough disparity range to see down to ``min_depth`` metres with this camera."""
+        d = camera.fx * camera.baseline / min_depth
+        return cls(num_disparities=max(16, int(np.ceil(d / 16.0)) * 16), **kwargs)
+
+
+def _matcher(params: SGBMParams):
+    import cv2
+
+    b = params.block_size
+    mode = {"sgbm": cv2.STEREO_SGBM_MODE_SGBM, "sgbm_3way": cv2.STEREO_SGBM_MODE_SGBM_3WAY, "hh": cv2.STEREO_SGBM_MODE_HH}
+    return cv2.StereoSGBM_create(
+        minDisparity=params.min_disparity,
+        numDisparities=params.num_disparities,
+        blockSize=b,
+        P1=params.p1 if params.p1 is not None else 8 * 3 * b * b,
+        P2=params.p2 if params.p2 is not None else 32 * 3 * b * b,
+        disp12MaxDiff=params.disp12_max_diff,
+        preFilterCap=params.pre_filter_cap,
+        uniquenessRatio=params.uniqueness_ratio,
+        speckleWindowSize=params.speckle_window_size,
+        speckleRange=params.speckle_range,
+        mode=mode[params.mode],
+    )
+
+
+def sgbm_disparity(left: np.ndarray, right: np.ndarray, params: SGBMParams | None = None) -> np.ndarray:
+    """Disparity (H, W) float32 in pixels of the left image; NaN where SGBM found no match.
+
+    ``left``/``right``: rectified (H, W, 3) or (H, W) uint8 images of the same size.
+    """
+    params = params or SGBMParams()
+    left, right = np.asarray(left), np.asarray(right)
+    if left.shape != right.shape:
+        raise ValueError(f"left {left.shape} and right {right.shape} images differ in shape")
+    if left.ndim not in (2, 3) or (left.ndim == 3 and left.shape[2] != 3):
+        raise ValueError(f"images must be (H, W) or (H, W, 3), got shape {left.shape}")
+    if left.dtype != np.uint8 or right.dtype != np.uint8:
+        raise TypeError(f"images must be uint8, got {left.dtype} and {right.dtype}")
+    raw = _matcher(params).compute(np.ascontiguousarray(left), np.ascontiguousarray(right))  # int16, 1/16 px
+    disp = raw.astype(np.float32) / 16.0
+    disp[raw <= (params.min_disparity - 1) * 16] = np.nan
+    disp[disp <= 0] = np.nan
+    return disp
+
+
+def disparity_to_depth(disparity: np.ndarray, focal: float, baseline: float, doffs: float = 0.0) -> np.ndarray:
+    """Depth ``f·B / (d + doffs)`` in the baseline's unit; non-finite or non-positive → ``inf``."""
+    d = np.asarray(disparity, dtype=np.float64) + doffs
+    with np.errstate(divide="ignore", invalid="ignore"):
+        depth = np.where(np.isfinite(d) & (d > 0), focal * baseline / np.where(d > 0, d, 1.0), np.inf)
+    return depth
+
+
+def backproject_depth(depth: np.ndarray, fx: float, fy: float, cx: float, cy: float, mount_height: float,
+                      max_depth: float = np.inf) -> np.ndarray:
+    """Grid-frame points (N, 3) — x left, y up from the floor, z forward — of the finite pixels of ``depth``.
+
+    The same transform as :func:`stereonav.geometry.grid.depth_to_points`, for any pinhole
+    (Middlebury's principal point is not at the image centre).
+    """
+    v, u = np.nonzero(np.isfinite(depth) & (depth > 0) & (depth < max_depth))
+    z = depth[v, u]
+    x_cam = (u - cx) * z / fx
+    y_cam = (v - cy) * z / fy
+    return np.stack([-x_cam, mount_height - y_cam, z], axis=1)
+
+
+def sgbm_voxels(left: np.ndarray, right: np.ndarray, camera: CameraSpec, grid: GridSpec,
+                params: SGBMParams | None = None) -> np.ndarray:
+    """Occupancy (n, n, n) uint8 from a stereo pair of our rig: SGBM → depth → points → grid."""
+    if left.shape[:2] != (camera.height, camera.width):
+        raise ValueError(f"images are {left.shape[1]}x{left.shape[0]} but the camera is {camera.width}x{camera.height}")
+    params = params or SGBMParams.for_camera(camera)
+    depth = disparity_to_depth(sgbm_disparity(left, right, params), camera.fx, camera.baseline)
+    points = backproject_depth(depth, camera.fx, camera.fy, camera.cx, camera.cy, camera.mount_height, camera.zfar)
+    return voxelize_points(points, grid)
+
+
+def disparity_errors(pred: np.ndarray, gt: np.ndarray, bad_threshold: float = 2.0) -> dict[str, float]:
+    """Stereo metrics on the pixels with finite ground truth.
+
+    ``epe``: mean |d̂ − d| over pixels where both are valid; ``bad``: fraction of those with error
+    above ``bad_threshold`` px; ``density``: fraction of ground-truth pixels with a prediction;
+    ``bad_all``: like ``bad`` but counting missing predictions as bad (the Middlebury convention).
+    """
+    pred, gt = np.asarray(pred, dtype=np.float64), np.asarray(gt, dtype=np.float64)
+    if pred.shape != gt.shape:
+        raise ValueError(f"prediction {pred.shape} and ground truth {gt.shape} differ in shape")
+    has_gt = np.isfinite(gt)
+    both = has_gt & np.isfinite(pred)
+    if not both.any():
+        raise ValueError("no pixel has both a prediction and a ground-truth disparity")
+    err = np.abs(pred[both] - gt[both])
+    n_gt = int(has_gt.sum())
+    bad = err > bad_threshold
+    return {
+        "epe": float(err.mean()),
+        "bad": float(bad.mean()),
+        "density": float(both.sum() / n_gt),
+        "bad_all": float((bad.sum() + (n_gt - both.sum())) / n_gt),
+    }

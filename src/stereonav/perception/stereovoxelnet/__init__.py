@@ -1,0 +1,1 @@
+"""StereoVoxelNet: stereo → occupancy voxels through a sparse, grid-aligned cost volume."""

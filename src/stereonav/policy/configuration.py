@@ -1,0 +1,67 @@
+"""The configuration every method shares; each method's folder extends it.
+
+A config is a dataclass of plain values plus a :class:`CameraSpec` and a :class:`GridSpec`;
+``to_dict()`` gives only dicts/lists/str/numbers/None so that a checkpoint can store it and be
+read back with ``torch.load(weights_only=True)``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+from stereonav.geometry.camera import CameraSpec
+from stereonav.geometry.grid import GridSpec
+
+
+@dataclass
+class PolicyConfig:
+    """Fields common to every method: the sensor, the grid, the policy MLP, the training stage."""
+
+    method: ClassVar[str] = ""
+    stages: ClassVar[tuple[str, ...]] = ("policy",)
+
+    camera: CameraSpec = field(default_factory=CameraSpec)
+    """The camera the model is built for (resolution, f·B); images of another size are refused."""
+    grid: GridSpec = field(default_factory=GridSpec)
+    """The dataset's full-resolution voxel grid (64³ at 0.1 m by default)."""
+    policy_grid: int = 64
+    """Grid size the obstacle encoder consumes (64, 16 or 4; coarser ones are max-pooled)."""
+    hidden: tuple[int, int, int] = (256, 128, 64)
+    """Hidden widths of the policy MLP's first three FC layers."""
+    goal_features: int = 16
+    alpha: float = 0.1
+    """Weight of the behaviour-cloning MSE in the joint loss L = L_p + α·L_o."""
+    stage: str = "policy"
+    """What forward(batch) trains; one of ``stages``."""
+
+    def __post_init__(self) -> None:
+        if isinstance(self.camera, dict):
+            self.camera = CameraSpec.from_dict(self.camera)
+        if isinstance(self.grid, dict):
+            self.grid = GridSpec.from_dict(self.grid)
+        self.hidden = tuple(int(h) for h in self.hidden)
+        if self.grid.n % self.policy_grid:
+            raise ValueError(f"policy_grid {self.policy_grid} must divide the grid size {self.grid.n}")
+        if self.stage not in self.stages:
+            raise ValueError(f"stage {self.stage!r} is not one of {self.stages} for method {self.method!r}")
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, (CameraSpec, GridSpec)):
+                value = value.to_dict()
+            elif isinstance(value, tuple):
+                value = list(value)
+            out[f.name] = value
+        return out
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "PolicyConfig":
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(d) - names
+        if unknown:
+            raise ValueError(f"unknown {cls.__name__} fields: {sorted(unknown)}")
+        return cls(**d)

@@ -1,0 +1,137 @@
+"""The depth baselines: image(s) → depth network → depth image → ResNet-18 (1 channel) → (v, ω).
+
+* ``mono-depth``: the left image → :class:`MonoDepthNet` (or Depth Anything V2 via the adapter).
+* ``stereo-depth``: the stereo pair → MobileStereoNet-3D disparity → depth ``fx·B / d``.
+
+The ResNet sees ``2·clip(depth, 0, max_depth)/max_depth − 1``. In the ``policy`` stage the depth
+network is frozen (eval mode, no gradients), as the paper uses a trained depth model.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from stereonav.constants import DEPTH, LEFT
+from stereonav.perception.monodepth.modeling import MonoDepthNet, log_depth_l1, valid_depth_mask
+from stereonav.perception.msnet3d.configuration import MSNet3DConfig
+from stereonav.perception.msnet3d.modeling import MSNet3D, disparity_loss
+from stereonav.perception.resnet import ResNetEncoder
+from stereonav.policy.base import NavModel, require
+from stereonav.policy.depth.configuration import DepthBaselineConfig, MonoDepthConfig, StereoDepthConfig
+
+
+class DepthBaselineModel(NavModel):
+    config_class = DepthBaselineConfig
+
+    def __init__(self, config: DepthBaselineConfig, depth_net: torch.nn.Module, pretrained: bool = True):
+        super().__init__(config)
+        self.depth_net = depth_net
+        self.encoder = ResNetEncoder(1, 256, config.resnet_weights if pretrained else None)
+
+    def train(self, mode: bool = True):
+        super().train(mode)
+        if self.config.stage == "policy":
+            self.depth_net.eval()  # frozen: running BN statistics, no dropout
+        return self
+
+    # -- depth -------------------------------------------------------------------------------
+    def predict_depth(self, batch: dict) -> torch.Tensor:
+        """(B, H, W) metric depth (eval-mode output of the depth network)."""
+        raise NotImplementedError
+
+    def depth_loss(self, batch: dict) -> tuple[torch.Tensor, dict[str, float]]:
+        raise NotImplementedError
+
+    def gt_depth(self, batch: dict) -> torch.Tensor:
+        depth = require(batch, DEPTH).float().to(self._device())
+        cam = self.config.camera
+        if depth.ndim != 3 or tuple(depth.shape[1:]) != (cam.height, cam.width):
+            raise ValueError(f"{DEPTH} must be (B, {cam.height}, {cam.width}), got shape {tuple(depth.shape)}")
+        return depth
+
+    def depth_image(self, depth: torch.Tensor) -> torch.Tensor:
+        d = depth.float().nan_to_num(self.config.max_depth, self.config.max_depth, 0.0)
+        return (2.0 * d.clamp(0.0, self.config.max_depth) / self.config.max_depth - 1.0).unsqueeze(1)
+
+    # -- contract ------------------------------------------------------------------------------
+    def obstacle_features(self, batch: dict) -> torch.Tensor:
+        if self.config.stage == "policy" and self.training:
+            with torch.no_grad():
+                depth = self.predict_depth(batch)
+        else:
+            depth = self.predict_depth(batch)
+        return self.encoder(self.depth_image(depth))
+
+    def forward(self, batch: dict) -> tuple[torch.Tensor, dict[str, float]]:
+        if self.config.stage == "depth":
+            loss, logs = self.depth_loss(batch)
+        else:
+            loss, logs = self.policy_loss(batch, self.obstacle_features(batch))
+        logs["loss"] = float(loss.detach())
+        return loss, logs
+
+
+class MonoDepthModel(DepthBaselineModel):
+    config_class = MonoDepthConfig
+
+    def __init__(self, config: MonoDepthConfig | None = None, pretrained: bool = True):
+        config = config or MonoDepthConfig()
+        super().__init__(config, _mono_depth_net(config, pretrained), pretrained)
+
+    def predict_depth(self, batch: dict) -> torch.Tensor:
+        return self.depth_net(self.image(batch, LEFT))
+
+    def depth_loss(self, batch: dict) -> tuple[torch.Tensor, dict[str, float]]:
+        gt = self.gt_depth(batch)
+        pred = self.predict_depth(batch)
+        loss = log_depth_l1(pred, gt, self.config.camera.zfar, self.config.max_depth)
+        return loss, {"depth_log_l1": float(loss.detach())}
+
+
+def _mono_depth_net(config: MonoDepthConfig, pretrained: bool) -> torch.nn.Module:
+    if config.depth_model == "unet":
+        return MonoDepthNet(config.min_depth, config.max_depth)
+    from stereonav.perception.monodepth import depth_anything as da
+
+    kwargs = dict(min_depth=config.min_depth, max_depth=config.max_depth, input_width=config.depth_anything_width)
+    if config.depth_model == "depth-anything-tiny":
+        return da.DepthAnythingAdapter.from_config(da.tiny_depth_anything_config(), **kwargs)
+    if pretrained:
+        return da.DepthAnythingAdapter.from_pretrained(config.depth_anything_path, **kwargs)
+    # loading a checkpoint: the architecture from the local config, the weights from the checkpoint
+    tf = da._transformers()
+    model_config = tf.AutoConfig.from_pretrained(config.depth_anything_path, local_files_only=True)
+    return da.DepthAnythingAdapter.from_config(model_config, **kwargs)
+
+
+class StereoDepthModel(DepthBaselineModel):
+    config_class = StereoDepthConfig
+
+    def __init__(self, config: StereoDepthConfig | None = None, pretrained: bool = True):
+        config = config or StereoDepthConfig()
+        net = MSNet3D(MSNet3DConfig(camera=config.camera, max_disparity=config.max_disparity))
+        super().__init__(config, net, pretrained)
+
+    @property
+    def focal_baseline(self) -> float:
+        return self.config.camera.fx * self.config.camera.baseline
+
+    def predict_disparity(self, batch: dict):
+        left, right = self.stereo(batch)
+        return self.depth_net(left, right)
+
+    def predict_depth(self, batch: dict) -> torch.Tensor:
+        disp = self.predict_disparity(batch)
+        if isinstance(disp, list):  # training mode returns the four supervised outputs
+            disp = disp[-1]
+        return self.focal_baseline / disp.float().clamp_min(self.focal_baseline / self.config.max_depth)
+
+    def depth_loss(self, batch: dict) -> tuple[torch.Tensor, dict[str, float]]:
+        gt = self.gt_depth(batch)
+        valid = valid_depth_mask(gt, self.config.camera.zfar)
+        target = torch.where(valid, self.focal_baseline / gt.clamp_min(1e-6), torch.zeros_like(gt))
+        preds = self.predict_disparity(batch)
+        preds = preds if isinstance(preds, list) else [preds]
+        net = self.depth_net
+        loss = disparity_loss(preds, target, net.max_disparity, net.config.loss_weights[-len(preds):])
+        return loss, {"disparity_smooth_l1": float(loss.detach())}

@@ -1,0 +1,98 @@
+"""The policy module f_o that every method shares (paper §IV-B): h_o ‖ h_g → MLP → (v, ω).
+
+* :class:`ObstacleEncoder` — h_o from an occupancy grid: four Conv3d layers, channels 4/8/16/32,
+  ReLU in between; on 64³ kernel 4, stride 2, no padding (64 → 31 → 14 → 6 → 2), so 32·2³ = 256
+  features. The 16³ and 4³ variants change kernels/strides so that they also end at 32×2³.
+* :class:`GoalEncoder` — h_g: ``(d, cos θ, sin θ)`` → 16 by one linear layer + ReLU.
+* :class:`PolicyHead` — four FC layers; the first three are followed by BatchNorm1d + ReLU.
+  The last one predicts ``(v, ω)`` and is left linear: a ReLU there could never output a
+  negative turn rate ω (the paper's text puts BN + ReLU after each layer; we read "each" as the
+  hidden ones).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+OBSTACLE_FEATURES = 256
+GOAL_FEATURES = 16
+
+# grid size -> [(kernel, stride, padding)] for the four Conv3d layers (channels 4, 8, 16, 32)
+_OBSTACLE_LAYERS: dict[int, list[tuple[int, int, int]]] = {
+    64: [(4, 2, 0)] * 4,  # 64 → 31 → 14 → 6 → 2
+    16: [(3, 1, 1), (4, 2, 1), (4, 2, 1), (4, 2, 1)],  # 16 → 16 → 8 → 4 → 2
+    4: [(3, 1, 1), (3, 1, 1), (3, 1, 1), (2, 2, 0)],  # 4 → 4 → 4 → 4 → 2
+}
+OBSTACLE_CHANNELS = (4, 8, 16, 32)
+SUPPORTED_POLICY_GRIDS = tuple(sorted(_OBSTACLE_LAYERS))
+
+
+class ObstacleEncoder(nn.Module):
+    """Occupancy (B, n, n, n) in [0, 1] → h_o (B, 256)."""
+
+    def __init__(self, grid_size: int = 64):
+        super().__init__()
+        if grid_size not in _OBSTACLE_LAYERS:
+            raise ValueError(f"no obstacle encoder for a {grid_size}³ grid; supported: {SUPPORTED_POLICY_GRIDS}")
+        self.grid_size = grid_size
+        layers: list[nn.Module] = []
+        cin = 1
+        for i, (cout, (k, s, p)) in enumerate(zip(OBSTACLE_CHANNELS, _OBSTACLE_LAYERS[grid_size])):
+            if i:
+                layers.append(nn.ReLU(inplace=True))
+            layers.append(nn.Conv3d(cin, cout, k, s, p))
+            cin = cout
+        self.convs = nn.Sequential(*layers)
+
+    def forward(self, grid: torch.Tensor) -> torch.Tensor:
+        n = self.grid_size
+        if grid.ndim != 4 or tuple(grid.shape[1:]) != (n, n, n):
+            raise ValueError(f"obstacle encoder expects a (B, {n}, {n}, {n}) grid, got shape {tuple(grid.shape)}")
+        return self.convs(grid.unsqueeze(1).to(self.convs[0].weight.dtype)).flatten(1)  # (B, 256)
+
+
+class GoalEncoder(nn.Module):
+    """(d, cos θ, sin θ) (B, 3) → h_g (B, 16)."""
+
+    def __init__(self, out_features: int = GOAL_FEATURES):
+        super().__init__()
+        self.fc = nn.Sequential(nn.Linear(3, out_features), nn.ReLU(inplace=True))
+
+    def forward(self, goal: torch.Tensor) -> torch.Tensor:
+        if goal.ndim != 2 or goal.shape[1] != 3:
+            raise ValueError(f"goal must be (B, 3) = (d, cos θ, sin θ), got shape {tuple(goal.shape)}")
+        return self.fc(goal.to(self.fc[0].weight.dtype))
+
+
+class PolicyHead(nn.Module):
+    """h_o ‖ h_g → (v, ω): FC+BN+ReLU ×3, then a linear FC to 2 outputs."""
+
+    def __init__(
+        self, obstacle_features: int = OBSTACLE_FEATURES, goal_features: int = GOAL_FEATURES, hidden=(256, 128, 64)
+    ):
+        super().__init__()
+        if len(hidden) != 3:
+            raise ValueError(f"the policy MLP has four FC layers: give 3 hidden sizes, got {list(hidden)}")
+        layers: list[nn.Module] = []
+        cin = obstacle_features + goal_features
+        for h in hidden:
+            layers += [nn.Linear(cin, h), nn.BatchNorm1d(h), nn.ReLU(inplace=True)]
+            cin = h
+        layers.append(nn.Linear(cin, 2))
+        self.mlp = nn.Sequential(*layers)
+
+    def forward(self, h_o: torch.Tensor, h_g: torch.Tensor) -> torch.Tensor:
+        return self.mlp(torch.cat((h_o, h_g.to(h_o.dtype)), dim=1))  # (B, 2)
+
+
+class PolicyModule(nn.Module):
+    """f_o: (h_o, goal) → action. Owns the goal encoder and the MLP (the obstacle encoder is per method)."""
+
+    def __init__(self, obstacle_features: int = OBSTACLE_FEATURES, goal_features: int = GOAL_FEATURES, hidden=(256, 128, 64)):
+        super().__init__()
+        self.goal_encoder = GoalEncoder(goal_features)
+        self.head = PolicyHead(obstacle_features, goal_features, hidden)
+
+    def forward(self, h_o: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        return self.head(h_o, self.goal_encoder(goal))

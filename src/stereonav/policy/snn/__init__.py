@@ -1,0 +1,1 @@
+"""StereoNavNet (SNN): StereoVoxelNet perception + the shared policy module."""

@@ -1,0 +1,68 @@
+"""StereoNavNet: stereo images → StereoVoxelNet occupancy → obstacle features → (v, ω).
+
+Stages (``config.stage``, switch with :meth:`NavModel.set_stage`):
+
+* ``perception`` — L_p only: multi-level soft IoU of the predicted grids against the ground truth
+  max-pooled to each level (8³, 16³, 32³, 64³ for the 64³ network).
+* ``policy`` — the policy on ground-truth grids (max-pooled to ``policy_grid``), MSE only; the
+  perception is not run.
+* ``joint`` — L = L_p + α·L_o with the policy fed the predicted (soft) finest grid, so the policy
+  loss back-propagates into the perception weights.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from stereonav.perception.losses import multilevel_iou_loss
+from stereonav.perception.stereovoxelnet.modeling import StereoVoxelNet
+from stereonav.policy.base import NavModel
+from stereonav.policy.modules import ObstacleEncoder
+from stereonav.policy.snn.configuration import SNNConfig
+
+
+class SNNModel(NavModel):
+    config_class = SNNConfig
+
+    def __init__(self, config: SNNConfig | None = None):
+        config = config or SNNConfig()
+        super().__init__(config)
+        self.perception = StereoVoxelNet(config.perception_config())
+        self.obstacle_encoder = ObstacleEncoder(config.policy_grid)
+
+    @property
+    def output_sizes(self) -> list[int]:
+        return self.perception.config.output_sizes
+
+    def predict_voxels(self, batch: dict, only_finest: bool = False) -> dict[int, torch.Tensor]:
+        """{size: (B, s, s, s) occupancy probability} from the stereo pair."""
+        left, right = self.stereo(batch)
+        return self.perception(left, right, only_finest=only_finest)
+
+    def obstacle_features(self, batch: dict) -> torch.Tensor:
+        grid = self.predict_voxels(batch, only_finest=True)[self.config.policy_grid]
+        return self.obstacle_encoder(grid)  # (B, 256)
+
+    def _level_weights(self) -> dict[int, float] | None:
+        if self.config.level_weights is None:
+            return None
+        return dict(zip(self.output_sizes, self.config.level_weights))
+
+    def forward(self, batch: dict) -> tuple[torch.Tensor, dict[str, float]]:
+        stage = self.config.stage
+        logs: dict[str, float] = {}
+        if stage == "policy":
+            h_o = self.obstacle_encoder(self.voxels(batch, self.config.policy_grid))
+            loss, logs = self.policy_loss(batch, h_o)
+        else:
+            preds = self.predict_voxels(batch)
+            loss_p, logs = multilevel_iou_loss(preds, self.voxels(batch), self._level_weights())
+            logs["loss_perception"] = float(loss_p.detach())
+            loss = loss_p
+            if stage == "joint":
+                h_o = self.obstacle_encoder(preds[self.config.policy_grid])
+                loss_o, policy_logs = self.policy_loss(batch, h_o)
+                logs.update(policy_logs)
+                loss = loss_p + self.config.alpha * loss_o
+        logs["loss"] = float(loss.detach())
+        return loss, logs

@@ -1,0 +1,131 @@
+"""``stereonav train`` end to end: config.json, the model, the datasets of each stage, then :func:`fit`.
+
+Kept apart from the CLI so that ``stereonav reproduce`` and notebooks call the same thing.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import sys
+from pathlib import Path
+
+from stereonav import __version__
+from stereonav.configs import Preset, to_dict
+from stereonav.errors import CheckpointError, DatasetError
+
+# Entries of config.json that may differ between a run and its --resume.
+_VOLATILE = ("world_size", "stereonav_version", "device")
+
+
+def run_config(method: str, data: Path, preset: Preset, modular: bool, grid_n: int, world_size: int,
+               device: str, stages) -> dict:
+    """The resolved configuration saved as ``OUT/config.json``."""
+    return {
+        "method": method,
+        "data": str(Path(data).resolve()),
+        "modular": modular,
+        "grid": grid_n,
+        "stages": [{"name": s.name, "epochs": s.epochs, "keys": list(s.keys), "grid_n": s.grid_n} for s in stages],
+        "preset": to_dict(preset),
+        "world_size": world_size,
+        "device": device,
+        "stereonav_version": __version__,
+    }
+
+
+def check_same_run(saved: dict, new: dict) -> None:
+    """--resume must continue the same experiment: everything but the volatile entries must match."""
+    diffs = [k for k in sorted(set(saved) | set(new)) if k not in _VOLATILE and saved.get(k) != new.get(k)]
+    if diffs:
+        raise CheckpointError(
+            "--resume with a different configuration than the saved run (differs in: "
+            + ", ".join(diffs) + "); use the same flags, or a new --out")
+
+
+def _seed_everything(seed: int) -> None:
+    import numpy as np
+    import torch
+
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+
+
+def build_training_model(method: str, preset: Preset, camera, grid, grid_n: int):
+    """The method's model, built for the dataset's camera and grid (from ``stereonav.policy``)."""
+    from stereonav.policy import build_model
+
+    overrides = {"camera": camera, "grid": grid, "policy_grid": grid_n, "alpha": preset.model.alpha}
+    return build_model(method, overrides)
+
+
+def train_method(*, method: str, data: Path, out: Path, preset: Preset, modular: bool = True, grid_n: int = 64,
+                 resume: bool = False, device: str | None = None, stop_after_epochs: int | None = None) -> dict:
+    """Train ``method`` on the dataset in ``data`` into the run directory ``out``; returns fit's summary."""
+    import torch
+
+    from stereonav.datasets.torch_dataset import DemoDataset
+    from stereonav.train.distributed import broadcast_object, cleanup, init_distributed
+    from stereonav.train.stages import plan_stages
+    from stereonav.train.trainer import fit
+
+    data, out = Path(data), Path(out)
+    if not data.is_dir():
+        raise DatasetError(f"dataset directory {data} does not exist")
+    dist = init_distributed(device)
+    try:
+        probe = DemoDataset(data, split="all", keys=())
+        camera, grid = probe.camera, probe.grid
+        if tuple(camera.resolution) != tuple(preset.data.resolution):
+            print(f"[train] note: the dataset is {camera.width}×{camera.height}, the {preset.name} preset says "
+                  f"{preset.data.resolution[0]}×{preset.data.resolution[1]}; training at the dataset's size",
+                  file=sys.stderr)
+
+        _seed_everything(preset.train.seed)
+        model = build_training_model(method, preset, camera, grid, grid_n)
+        stages = plan_stages(method, preset.train, modular=modular, grid_n=grid_n, model=model)
+        config = run_config(method, data, preset, modular, grid_n, dist.world_size, str(dist.device), stages)
+
+        # config.json: checked against the saved one on --resume, written by rank 0 before any epoch.
+        config_path = out / "config.json"
+        problem = None
+        if dist.is_main:
+            try:
+                if resume and config_path.exists():
+                    check_same_run(json.loads(config_path.read_text()), config)
+                elif not resume and (out / "checkpoints" / "last.pt").exists():
+                    raise CheckpointError(f"{out} holds a run: pass --resume to continue it, or choose another --out")
+                out.mkdir(parents=True, exist_ok=True)
+                tmp = config_path.with_name("config.json.tmp")
+                tmp.write_text(json.dumps(config, indent=1) + "\n")
+                os.replace(tmp, config_path)
+            except CheckpointError as exc:
+                problem = str(exc)
+        problem = broadcast_object(problem, dist)  # every process stops on rank 0's verdict
+        if problem:
+            raise CheckpointError(problem)
+
+        def datasets(stage):
+            # the full grid: the model max-pools to its own size (and checks the shape)
+            train = DemoDataset(data, split="train", keys=stage.keys, grid_n=grid.n)
+            try:
+                val = DemoDataset(data, split="val", keys=stage.keys, grid_n=grid.n)
+            except DatasetError:
+                print(f"[train] note: {data} has no validation episodes; validation skipped", file=sys.stderr)
+                val = None
+            return train, val
+
+        def export(path: Path, net, extra: dict) -> None:
+            from stereonav.policy.checkpoint import save_checkpoint
+
+            save_checkpoint(path, net, getattr(net, "config", None), method, extra={**extra, "run": config})
+
+        torch.set_float32_matmul_precision("high")
+        summary = fit(model, stages, datasets, preset.train, out, resume=resume, dist=dist, export=export,
+                      stop_after_epochs=stop_after_epochs, title=f"{method} — {preset.name}")
+        summary["is_main"] = dist.is_main
+        return summary
+    finally:
+        cleanup(dist)

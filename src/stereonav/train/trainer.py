@@ -1,0 +1,465 @@
+"""The training loop: stages → epochs → steps, with exact resume, validation and logging.
+
+Read top to bottom (cleanrl style). One step is split as in robomimic: ``forward`` (the model
+computes its own loss and logs for the current stage) → ``backward`` → ``optimiser step``.
+
+The contract with a model (``stereonav.policy.build_model`` returns one):
+
+* ``model(batch) -> (loss, logs)``: ``batch`` a dict keyed by :mod:`stereonav.constants` names,
+  ``loss`` a scalar tensor, ``logs`` a dict of floats / scalar tensors (e.g. ``iou_64``,
+  ``action_mse``), averaged over the batch;
+* the stage is switched with ``model.set_stage(name)`` (or a ``stage`` attribute).
+
+A run directory::
+
+    OUT/config.json          the resolved configuration (written by the caller, checked on --resume)
+    OUT/metrics.jsonl        one line per epoch: stage, epoch, train loss + logs, val loss + logs
+    OUT/checkpoints/last.pt  everything --resume needs (model, optimiser, RNGs, position, history)
+    OUT/checkpoints/best.pt  the weights with the lowest validation loss of the final stage
+    OUT/checkpoints/stage-<name>.pt  the weights at the end of each stage
+    OUT/model.pt             the final weights (the model for ``stereonav eval``)
+    OUT/tb/                  TensorBoard scalars
+    OUT/curves.png           the curves
+
+Exact resume: the sampler's shuffle is a pure function of (seed, stage, epoch)
+(``DistributedSampler.set_epoch``), and ``last.pt`` holds the model, the optimiser and every RNG
+(torch, CUDA, NumPy, Python) as they were at the end of the last finished epoch, so a resumed
+run draws the same batches and the same random numbers as an uninterrupted one. Checkpoints
+are untrusted input: they are read with ``torch.load(weights_only=True)`` and hold only
+tensors, numbers, strings, lists and dicts.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import random
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+from torch.utils.data import DataLoader, Dataset, DistributedSampler, Subset
+
+from stereonav.configs import TrainConfig
+from stereonav.errors import CheckpointError
+from stereonav.train.distributed import DistInfo, all_reduce_sum, barrier
+from stereonav.train.stages import Stage
+
+STATE_FORMAT = "stereonav-train-state"
+STATE_VERSION = 1
+
+DatasetFactory = Callable[[Stage], "tuple[Dataset, Dataset | None]"]
+ExportFn = Callable[[Path, nn.Module, dict], None]
+
+
+# --------------------------------------------------------------------------------------------
+# small pieces
+
+
+def set_model_stage(model: nn.Module, stage: str) -> None:
+    """Switch ``model`` to ``stage`` through whichever interface it has."""
+    if callable(getattr(model, "set_stage", None)):
+        model.set_stage(stage)
+    elif hasattr(model, "stage"):
+        model.stage = stage
+    else:
+        raise TypeError(f"{type(model).__name__} has neither set_stage() nor a stage attribute")
+
+
+def default_export(path: Path, model: nn.Module, extra: dict) -> None:
+    """Weights-only file used when the caller gives no exporter (tests, custom models)."""
+    _atomic_save({"model": model.state_dict(), "extra": extra}, path)
+
+
+def _atomic_save(obj, path: Path) -> None:
+    """``torch.save`` through a temporary file, so a kill mid-write never leaves a torn checkpoint."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save(obj, tmp)
+    os.replace(tmp, path)
+
+
+def _to_device(batch: dict, device: torch.device) -> dict:
+    return {k: v.to(device, non_blocking=True) if torch.is_tensor(v) else v for k, v in batch.items()}
+
+
+def _batch_size(batch: dict) -> int:
+    for v in batch.values():
+        if torch.is_tensor(v) and v.ndim > 0:
+            return int(v.shape[0])
+    raise ValueError("batch has no tensor with a batch dimension")
+
+
+def _as_float(v) -> float:
+    return float(v.detach().float().item()) if torch.is_tensor(v) else float(v)
+
+
+def _autocast(device: torch.device, enabled: bool):
+    if not enabled:
+        return contextlib.nullcontext()
+    return torch.autocast(device_type=device.type, dtype=torch.bfloat16)
+
+
+def capture_rng() -> dict:
+    """Every RNG's state in a ``weights_only``-loadable form (tensors, ints, lists)."""
+    kind, keys, pos, has_gauss, cached = np.random.get_state()
+    py_version, py_state, py_gauss = random.getstate()
+    state = {
+        "torch": torch.get_rng_state(),
+        "numpy": {"keys": torch.from_numpy(keys.astype(np.int64)), "pos": int(pos),
+                  "has_gauss": int(has_gauss), "cached_gaussian": float(cached), "kind": str(kind)},
+        "python": {"version": int(py_version), "state": list(py_state), "gauss": py_gauss},
+    }
+    if torch.cuda.is_available():
+        state["cuda"] = torch.cuda.get_rng_state_all()
+    return state
+
+
+def restore_rng(state: dict) -> None:
+    torch.set_rng_state(state["torch"])
+    n = state["numpy"]
+    np.random.set_state((n["kind"], n["keys"].numpy().astype(np.uint32), n["pos"], n["has_gauss"],
+                         n["cached_gaussian"]))
+    p = state["python"]
+    random.setstate((p["version"], tuple(p["state"]), p["gauss"]))
+    if "cuda" in state and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(state["cuda"])
+
+
+def load_train_state(path: Path) -> dict:
+    """Read ``last.pt`` safely (``weights_only=True``) and check that it is a training state."""
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # noqa: BLE001 — any unpickling failure means "not a state we trust"
+        raise CheckpointError(f"cannot read training state {path}: {exc}") from exc
+    if not isinstance(state, dict) or state.get("format") != STATE_FORMAT:
+        raise CheckpointError(f"{path} is not a stereonav training state (format {STATE_FORMAT!r} expected)")
+    if state.get("version") != STATE_VERSION:
+        raise CheckpointError(f"{path} has training-state version {state.get('version')}, expected {STATE_VERSION}")
+    return state
+
+
+def make_optimizer(model: nn.Module, cfg: TrainConfig) -> torch.optim.Optimizer:
+    """Adam over the parameters the current stage trains (the paper: lr 1e-3)."""
+    fn = getattr(model, "stage_parameters", None)
+    params = list(fn()) if callable(fn) else [p for p in model.parameters() if p.requires_grad]
+    if not params:
+        raise ValueError("the model has no trainable parameters in this stage")
+    return torch.optim.Adam(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
+
+
+def _strided(ds: Dataset | None, stride: int) -> Dataset | None:
+    if ds is None or stride <= 1:
+        return ds
+    return Subset(ds, range(0, len(ds), stride))
+
+
+def _train_loader(ds: Dataset, cfg: TrainConfig, dist: DistInfo, seed: int) -> DataLoader:
+    # DistributedSampler also serves the single process (num_replicas=1): its permutation is a
+    # pure function of (seed, epoch), which is what makes --resume exact. The global batch is
+    # split evenly over the processes.
+    sampler = DistributedSampler(ds, num_replicas=dist.world_size, rank=dist.rank, shuffle=True, seed=seed,
+                                 drop_last=False)
+    per_rank = max(1, cfg.batch_size // dist.world_size)
+    return DataLoader(ds, batch_size=per_rank, sampler=sampler, num_workers=cfg.num_workers,
+                      pin_memory=dist.device.type == "cuda", generator=torch.Generator())
+
+
+def _val_loader(ds: Dataset | None, cfg: TrainConfig, dist: DistInfo) -> DataLoader | None:
+    if ds is None or len(ds) == 0:
+        return None
+    # Every sample exactly once over all processes (no padding, unlike DistributedSampler).
+    shard = Subset(ds, range(dist.rank, len(ds), dist.world_size)) if dist.distributed else ds
+    per_rank = max(1, cfg.batch_size // dist.world_size)
+    return DataLoader(shard, batch_size=per_rank, shuffle=False, num_workers=cfg.num_workers,
+                      pin_memory=dist.device.type == "cuda")
+
+
+# --------------------------------------------------------------------------------------------
+# one step, one epoch
+
+
+def train_step(model: nn.Module, batch: dict, optimizer: torch.optim.Optimizer, cfg: TrainConfig,
+               device: torch.device) -> tuple[float, dict[str, float]]:
+    """forward (loss + logs) → backward → optimiser step. Returns the batch's loss and logs."""
+    with _autocast(device, cfg.amp):
+        loss, logs = model(batch)
+    if not torch.isfinite(loss):
+        raise FloatingPointError(f"non-finite training loss {loss.item()}")
+    optimizer.zero_grad(set_to_none=True)
+    loss.float().backward()
+    if cfg.grad_clip is not None:
+        nn.utils.clip_grad_norm_([p for g in optimizer.param_groups for p in g["params"]], cfg.grad_clip)
+    optimizer.step()
+    return _as_float(loss), {k: _as_float(v) for k, v in logs.items()}
+
+
+class _Mean:
+    """Sample-weighted means of the loss and every log, summed over processes at the end."""
+
+    def __init__(self) -> None:
+        self.sums: dict[str, float] = {}
+        self.count = 0
+
+    def add(self, loss: float, logs: dict[str, float], n: int) -> None:
+        self.count += n
+        for k, v in {"loss": loss, **logs}.items():
+            self.sums[k] = self.sums.get(k, 0.0) + v * n
+
+    def result(self, dist: DistInfo) -> dict[str, float]:
+        keys = sorted(self.sums)
+        if dist.distributed:
+            # Every rank runs the same model, so the set of log keys is the same on all of them.
+            packed = torch.tensor([self.count] + [self.sums[k] for k in keys], dtype=torch.float64)
+            packed = all_reduce_sum(packed, dist)
+            count, values = float(packed[0]), packed[1:].tolist()
+        else:
+            count, values = float(self.count), [self.sums[k] for k in keys]
+        return {k: v / max(count, 1.0) for k, v in zip(keys, values)}
+
+
+def train_one_epoch(model, loader, optimizer, cfg: TrainConfig, dist: DistInfo, desc: str) -> dict[str, float]:
+    from tqdm.auto import tqdm
+
+    model.train()
+    mean = _Mean()
+    bar = tqdm(loader, desc=desc, leave=False, disable=not (cfg.progress and dist.is_main), dynamic_ncols=True)
+    for batch in bar:
+        batch = _to_device(batch, dist.device)
+        loss, logs = train_step(model, batch, optimizer, cfg, dist.device)
+        mean.add(loss, logs, _batch_size(batch))
+        bar.set_postfix(loss=f"{loss:.4f}")
+    bar.close()
+    return mean.result(dist)
+
+
+@torch.no_grad()
+def evaluate(model: nn.Module, loader: DataLoader, cfg: TrainConfig, dist: DistInfo) -> dict[str, float]:
+    """Mean loss and logs over the validation split (the model in eval mode: BatchNorm running stats)."""
+    model.eval()
+    mean = _Mean()
+    for batch in loader:
+        batch = _to_device(batch, dist.device)
+        with _autocast(dist.device, cfg.amp):
+            loss, logs = model(batch)
+        mean.add(_as_float(loss), {k: _as_float(v) for k, v in logs.items()}, _batch_size(batch))
+    model.train()
+    return mean.result(dist)
+
+
+# --------------------------------------------------------------------------------------------
+# the run
+
+
+@dataclass
+class RunPaths:
+    out: Path
+
+    @property
+    def checkpoints(self) -> Path:
+        return self.out / "checkpoints"
+
+    @property
+    def last(self) -> Path:
+        return self.checkpoints / "last.pt"
+
+    @property
+    def best(self) -> Path:
+        return self.checkpoints / "best.pt"
+
+    def stage(self, name: str) -> Path:
+        return self.checkpoints / f"stage-{name}.pt"
+
+    @property
+    def model(self) -> Path:
+        return self.out / "model.pt"
+
+    @property
+    def metrics(self) -> Path:
+        return self.out / "metrics.jsonl"
+
+    @property
+    def curves(self) -> Path:
+        return self.out / "curves.png"
+
+    @property
+    def tb(self) -> Path:
+        return self.out / "tb"
+
+
+def _write_metrics(path: Path, history: list[dict]) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text("".join(json.dumps(r) + "\n" for r in history))
+    os.replace(tmp, path)
+
+
+def fit(
+    model: nn.Module,
+    stages: Sequence[Stage],
+    datasets: DatasetFactory,
+    cfg: TrainConfig,
+    out_dir: str | Path,
+    *,
+    resume: bool = False,
+    dist: DistInfo | None = None,
+    export: ExportFn = default_export,
+    set_stage: Callable[[nn.Module, str], None] = set_model_stage,
+    stop_after_epochs: int | None = None,
+    title: str = "",
+) -> dict:
+    """Train ``model`` through ``stages``; returns a summary (``finished``, ``history``, paths).
+
+    ``datasets(stage)`` returns ``(train, val)`` datasets holding the stage's keys (``val`` may
+    be ``None``). ``export(path, model, extra)`` writes a loadable model file (the caller's
+    checkpoint format). ``stop_after_epochs`` ends this invocation after that many epochs (the
+    state is saved; ``resume=True`` continues) — for time-sliced jobs and the resume tests.
+    The caller seeds torch before building the model and writes ``config.json``.
+    """
+    dist = dist or DistInfo()
+    paths = RunPaths(Path(out_dir))
+    raw_model = model.to(dist.device)
+    stage_offsets = [sum(s.epochs for s in stages[:i]) for i in range(len(stages))]
+    plan = [{"name": s.name, "epochs": s.epochs} for s in stages]
+
+    # ---- where to start
+    history: list[dict] = []
+    best: dict = {"val_loss": math.inf, "global_epoch": 0}
+    start_stage, start_epoch, pending = 0, 0, None
+    if paths.last.exists() and not resume:
+        raise CheckpointError(f"{paths.last} exists: pass --resume to continue that run, or choose another --out")
+    if resume and paths.last.exists():
+        pending = load_train_state(paths.last)
+        if pending["plan"] != plan:
+            raise CheckpointError(f"{paths.last} was written for stages {pending['plan']}, this run plans {plan}")
+        raw_model.load_state_dict(pending["model"])
+        history, best = list(pending["history"]), dict(pending["best"])
+        start_stage, start_epoch = int(pending["stage_index"]), int(pending["epoch_in_stage"])
+        if start_stage < len(stages) and start_epoch >= stages[start_stage].epochs:
+            start_stage, start_epoch = start_stage + 1, 0  # the saved stage had finished
+            pending["optimizer"] = None
+
+    writer = None
+    if dist.is_main:
+        paths.checkpoints.mkdir(parents=True, exist_ok=True)
+        _write_metrics(paths.metrics, history)  # drop lines of epochs past the saved state
+        from torch.utils.tensorboard import SummaryWriter
+
+        writer = SummaryWriter(str(paths.tb), purge_step=len(history) + 1 if resume else None)
+
+    epochs_this_run = 0
+    stopped = False
+    for si in range(start_stage, len(stages)):
+        stage = stages[si]
+        resuming_here = pending is not None and si == start_stage
+        if resuming_here and start_epoch == 0:
+            restore_rng(pending["rng"])  # a stage boundary: the uninterrupted run sets up from here too
+
+        # ---- set the stage up: model mode, data, optimiser, DDP wrapper
+        set_stage(raw_model, stage.name)
+        train_ds, val_ds = datasets(stage)
+        train_ds, val_ds = _strided(train_ds, cfg.frame_stride), _strided(val_ds, cfg.val_frame_stride)
+        if len(train_ds) == 0:
+            raise ValueError(f"stage {stage.name!r}: the training split is empty")
+        shuffle_seed = cfg.seed + 1000 * si
+        train_loader = _train_loader(train_ds, cfg, dist, seed=shuffle_seed)
+        val_loader = _val_loader(val_ds, cfg, dist)
+        optimizer = make_optimizer(raw_model, cfg)
+        model_for_train: nn.Module = raw_model
+        if dist.distributed:
+            from torch.nn.parallel import DistributedDataParallel as DDP
+
+            model_for_train = DDP(raw_model, device_ids=[dist.device.index] if dist.device.type == "cuda" else None,
+                                  find_unused_parameters=True)
+        first_epoch = 0
+        if resuming_here and start_epoch > 0:
+            optimizer.load_state_dict(pending["optimizer"])
+            first_epoch = start_epoch
+            restore_rng(pending["rng"])  # mid-stage: the uninterrupted run went straight into this epoch
+        pending = pending if not resuming_here else None
+
+        for epoch in range(first_epoch, stage.epochs):
+            if stop_after_epochs is not None and epochs_this_run >= stop_after_epochs:
+                stopped = True
+                break
+            global_epoch = stage_offsets[si] + epoch + 1
+            t0 = time.perf_counter()
+            train_loader.sampler.set_epoch(epoch)  # the shuffle of (seed, stage, epoch)
+            train_loader.generator.manual_seed(shuffle_seed * 100_003 + epoch)  # worker seeds, likewise
+            train = train_one_epoch(model_for_train, train_loader, optimizer, cfg, dist,
+                                    desc=f"{stage.name} {epoch + 1}/{stage.epochs}")
+            val = evaluate(raw_model, val_loader, cfg, dist) if val_loader is not None else {}
+            seconds = time.perf_counter() - t0
+            record = {
+                "stage": stage.name, "stage_index": si, "epoch": epoch + 1, "global_epoch": global_epoch,
+                "train_loss": train.pop("loss"), "val_loss": val.pop("loss", None),
+                "train": train, "val": val, "seconds": seconds,
+                "samples_per_s": len(train_ds) / seconds if seconds > 0 else None,
+            }
+            history.append(record)
+            epochs_this_run += 1
+
+            if dist.is_main:
+                criterion = record["val_loss"] if record["val_loss"] is not None else record["train_loss"]
+                if si == len(stages) - 1 and criterion < best["val_loss"]:
+                    best = {"val_loss": criterion, "global_epoch": global_epoch}
+                    export(paths.best, raw_model, {"stage": stage.name, "global_epoch": global_epoch,
+                                                   "val_loss": criterion})
+                _atomic_save({
+                    "format": STATE_FORMAT, "version": STATE_VERSION, "plan": plan,
+                    "stage_index": si, "epoch_in_stage": epoch + 1,
+                    "model": raw_model.state_dict(), "optimizer": optimizer.state_dict(),
+                    "rng": capture_rng(), "history": history, "best": best,
+                }, paths.last)
+                with paths.metrics.open("a") as f:
+                    f.write(json.dumps(record) + "\n")
+                writer.add_scalar(f"{stage.name}/train/loss", record["train_loss"], global_epoch)
+                for k, v in train.items():
+                    writer.add_scalar(f"{stage.name}/train/{k}", v, global_epoch)
+                if record["val_loss"] is not None:
+                    writer.add_scalar(f"{stage.name}/val/loss", record["val_loss"], global_epoch)
+                for k, v in val.items():
+                    writer.add_scalar(f"{stage.name}/val/{k}", v, global_epoch)
+                writer.add_scalar("speed/train_samples_per_s", record["samples_per_s"] or 0.0, global_epoch)
+                writer.flush()
+                _log_line(record)
+            barrier(dist)
+        if stopped:
+            break
+
+        # ---- end of the stage
+        if dist.is_main:
+            if cfg.keep_stage_checkpoints:
+                export(paths.stage(stage.name), raw_model, {"stage": stage.name, "global_epoch": len(history)})
+            from stereonav.train.curves import plot_curves
+
+            plot_curves(history, paths.curves, title=title)
+        barrier(dist)
+
+    finished = not stopped
+    if dist.is_main:
+        if finished:
+            export(paths.model, raw_model, {"stage": stages[-1].name if stages else None,
+                                            "global_epoch": len(history)})
+        if history:
+            from stereonav.train.curves import plot_curves
+
+            plot_curves(history, paths.curves, title=title)
+        writer.close()
+    barrier(dist)
+    return {"finished": finished, "history": history, "best": best, "out": str(paths.out),
+            "model": str(paths.model) if finished else None}
+
+
+def _log_line(record: dict) -> None:
+    import sys
+
+    val = "" if record["val_loss"] is None else f"  val {record['val_loss']:.4f}"
+    extras = "  ".join(f"{k} {v:.4f}" for k, v in record["val"].items())
+    print(f"[train] {record['stage']} epoch {record['epoch']} (#{record['global_epoch']}): "
+          f"train {record['train_loss']:.4f}{val}  {extras}  {record['seconds']:.1f}s", file=sys.stderr, flush=True)

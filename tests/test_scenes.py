@@ -1,0 +1,110 @@
+"""The procedural scenes: names, splits, determinism, errors, and that they need planning."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stereonav.errors import UnknownSceneError
+from stereonav.sim import assets, scenes
+from stereonav.sim.raster import Footprint, free_components, inflate, rasterize
+
+
+def test_thirteen_scenes_five_seen_eight_novel():
+    assert len(scenes.SCENE_NAMES) == 13
+    assert len(scenes.scenes_for_split("seen")) == 5
+    assert len(scenes.scenes_for_split("novel")) == 8
+    assert scenes.scenes_for_split("all") == list(scenes.SCENE_NAMES)
+    specs = scenes.list_scenes()
+    assert [s.name for s in specs] == list(scenes.SCENE_NAMES)
+    assert {s.split for s in specs if s.name in scenes.scenes_for_split("seen")} == {"seen"}
+    novel_styles = {s.style for s in specs if s.split == "novel"}
+    assert {"office", "cafe"} <= novel_styles
+    assert sum(s.style != "apartment" for s in specs if s.split == "novel") >= 2
+    assert all(s.style == "apartment" for s in specs if s.split == "seen")
+
+
+def test_specs_are_deterministic():
+    a = scenes.get_scene("apartment_2")
+    b = scenes._generate.__wrapped__("apartment_2", "seen", "apartment", a.seed, "seen")  # bypass the cache
+    assert a == b
+    assert scenes.get_scene("apartment_2") is a  # cached
+
+
+def test_unknown_scene_lists_names_and_styles():
+    with pytest.raises(UnknownSceneError) as exc:
+        scenes.get_scene("kitchen_99")
+    msg = str(exc.value)
+    assert "kitchen_99" in msg and "apartment_0" in msg and "cafe_1" in msg and "office" in msg
+    for bad in ("procedural:castle:3", "procedural:office:abc", "procedural:office"):
+        with pytest.raises(UnknownSceneError, match="apartment_0"):
+            scenes.get_scene(bad)
+    with pytest.raises(UnknownSceneError):
+        scenes.scenes_for_split("train")
+
+
+def test_procedural_names():
+    s = scenes.get_scene("procedural:office:1234")
+    assert s.style == "office" and s.seed == 1234 and s.split == "procedural"
+    assert s.rooms >= 3
+    assert scenes.get_scene("procedural:cafe:7:seen").textures_used  # restricted asset pool
+    assert scenes.get_scene("procedural:apartment:5") != scenes.get_scene("procedural:apartment:6")
+
+
+def test_sizes_rooms_doors_ceiling():
+    for s in scenes.list_scenes():
+        w, h = s.size
+        assert 6.0 <= w <= 10.0 and 6.0 <= h <= 10.0, s.name
+        assert s.rooms >= 3 and len(s.doors) >= s.rooms - 1, s.name
+        assert all(0.8 <= d.width <= 1.0 for d in s.doors), s.name
+        assert abs(s.ceiling_height - 2.6) < 0.2
+        assert any(it.kind == "mesh" for it in s.items), f"{s.name} has no miniworld mesh"
+        assert any(m.texture for m in s.materials), f"{s.name} has no photo texture"
+
+
+def test_seen_and_novel_assets_are_disjoint():
+    seen_tex, novel_tex, seen_mesh, novel_mesh = set(), set(), set(), set()
+    for s in scenes.list_scenes():
+        (seen_tex if s.split == "seen" else novel_tex).update(t for t in s.textures_used if not t.startswith("mesh:"))
+        (seen_mesh if s.split == "seen" else novel_mesh).update(s.meshes_used)
+    assert seen_tex and novel_tex and seen_mesh and novel_mesh
+    assert not seen_tex & novel_tex
+    assert not seen_mesh & novel_mesh
+    assert set(assets.MESH_SPLIT["seen"]).isdisjoint(assets.MESH_SPLIT["novel"])
+
+
+@pytest.mark.parametrize("name", list(scenes.SCENE_NAMES))
+def test_free_space_is_one_region_after_inflation(name):
+    s = scenes.get_scene(name)
+    grid, _ = s.occupancy(0.05)
+    blocked = inflate(grid, 0.18 + 0.05, 0.05)
+    _, n = free_components(blocked)
+    assert n == 1
+    assert (~blocked).mean() > 0.2  # plenty of room to drive
+
+
+def test_doorways_are_clear():
+    """A robot-sized disc fits through the middle of every doorway."""
+    for s in scenes.list_scenes():
+        grid, origin = s.occupancy(0.05)
+        blocked = inflate(grid, 0.18, 0.05)
+        for d in s.doors:
+            x, y = d.xy
+            r, c = int((y - origin[1]) / 0.05), int((x - origin[0]) / 0.05)
+            assert not blocked[r, c], f"{s.name}: doorway at {d.xy} blocked"
+
+
+def test_rasterize_hand_cases():
+    bounds = (0.0, 1.0, 0.0, 1.0)
+    box = Footprint("box", 0.5, 0.5, 0.1, 0.2, 0.0, 0.0, 1.0)
+    grid, origin = rasterize([box], bounds, 0.1)
+    assert origin == (0.0, 0.0) and grid.shape == (10, 10)
+    # x in [0.4, 0.6] → cols 4, 5 (grown by half a cell, the neighbouring centres 0.35/0.65 count too)
+    assert grid[5, 5] and grid[3, 5] and grid[6, 4]
+    assert not grid[5, 8] and not grid[0, 0]
+    high = Footprint("box", 0.5, 0.5, 0.1, 0.1, 0.0, 1.0, 2.0)  # above the robot: not an obstacle
+    assert not rasterize([high], bounds, 0.1)[0].any()
+    cyl = Footprint("cylinder", 0.25, 0.75, 0.1, 0.1, 0.0, 0.0, 0.5)
+    g = rasterize([cyl], bounds, 0.05)[0]
+    assert g[15, 5] and not g[15, 10]
+    assert np.array_equal(inflate(np.zeros((3, 3), bool), 0.5, 0.1), np.zeros((3, 3), bool))
