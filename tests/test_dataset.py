@@ -37,17 +37,6 @@ def _copy(dataset, tmp_path):
 
 
 # -- encodings ------------------------------------------------------------------------------------
-def test_image_filter_roundtrip_and_values():
-    img = np.array([[[10, 200, 0], [12, 190, 255], [12, 190, 1]]], dtype=np.uint8)  # (1, 3, 3)
-    f = S.filter_image(img)
-    assert f[0, 0].tolist() == [10, 200, 0]
-    assert f[0, 1].tolist() == [2, 246, 255]  # 190 - 200 = -10 ≡ 246 (mod 256)
-    assert f[0, 2].tolist() == [0, 0, 2]
-    assert np.array_equal(S.unfilter_image(f), img)
-    rnd = np.random.default_rng(0).integers(0, 256, (5, 7, 3), dtype=np.uint8)
-    assert np.array_equal(S.unfilter_image(S.filter_image(rnd)), rnd)
-
-
 def test_depth_encoding_millimetres():
     d = np.array([[1.2344, 0.0, np.inf], [np.nan, -1.0, 20.0]], dtype=np.float32)
     mm = S.encode_depth(d)

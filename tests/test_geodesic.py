@@ -1,5 +1,6 @@
 """Geodesics: inflation, A* against independent shortest-path solvers, smoothing, hand-made maps."""
 
+import itertools
 import math
 import time
 
@@ -176,7 +177,7 @@ def test_distance_field_equals_astar_costs():
 
 def dense_points_free(inflated: OccupancyMap, path: np.ndarray) -> bool:
     """Independent of the segment traversal: 400 samples per segment all on free inflated cells."""
-    for a, b in zip(path[:-1], path[1:]):
+    for a, b in itertools.pairwise(path):
         pts = a + np.linspace(0.0, 1.0, 400)[:, None] * (b - a)
         if not inflated.is_free(pts).all():
             return False
@@ -186,7 +187,7 @@ def dense_points_free(inflated: OccupancyMap, path: np.ndarray) -> bool:
 def test_smoothed_paths_are_short_and_collision_free_on_random_maps():
     rng = np.random.default_rng(5)
     n_paths = 0
-    for seed in range(4):
+    for _ in range(4):
         occ = OccupancyMap(random_grid(rng, (60, 60), 0.04), (0.0, 0.0), RES)
         inflated = inflate(occ, 0.12)
         free = ~inflated.grid
@@ -203,7 +204,7 @@ def test_smoothed_paths_are_short_and_collision_free_on_random_maps():
             np.testing.assert_allclose(path[-1], g)
             assert np.linalg.norm(g - s) - 1e-9 <= length <= raw[0] * RES + 1e-9
             assert dense_points_free(inflated, path)
-            assert all(line_of_sight(inflated, a, b) for a, b in zip(path[:-1], path[1:]))
+            assert all(line_of_sight(inflated, a, b) for a, b in itertools.pairwise(path))
             assert geodesic_distance(occ, s, g, robot_radius=0.12) == pytest.approx(length)
     assert n_paths >= 10
 
@@ -259,7 +260,7 @@ def test_margin_keeps_the_path_further_from_walls():
         path = plan_path(occ, s, g, margin=0.08)
         if path is None:
             continue
-        pts = np.concatenate([a + np.linspace(0, 1, 50)[:, None] * (b - a) for a, b in zip(path[:-1], path[1:])])
+        pts = np.concatenate([a + np.linspace(0, 1, 50)[:, None] * (b - a) for a, b in itertools.pairwise(path)])
         # within the A* grid semantics: at most half a cell diagonal closer than radius + margin
         assert min(clearance(occ, p) for p in pts) >= 0.18 + 0.08 - RES * math.sqrt(2) / 2 - 1e-9
 
@@ -294,3 +295,22 @@ def test_geodesic_is_fast_enough_for_sampling():
         times.append(time.perf_counter() - t0)
     # Target is ≤ 50 ms (median ~15 ms measured); the bound is loose because the CI cores are shared.
     assert float(np.median(times)) < 0.25
+
+
+def test_distance_field_of_a_blocked_goal_is_all_inf_and_inflated_maps_are_read_only():
+    occ = empty_map(3.0, 3.0)
+    assert np.isinf(distance_field(occ, (0.05, 0.05))).all()  # goal inside the wall's inflation
+    with pytest.raises(ValueError, match="read-only"):
+        inflate(occ, 0.18).grid[10, 10] = True
+
+
+def test_clearance_and_footprint_by_hand():
+    grid = np.zeros((20, 20), dtype=bool)
+    grid[10, 10] = True  # square [0.5, 0.55]²
+    occ = OccupancyMap(grid, (0.0, 0.0), RES)
+    assert clearance(occ, (0.3, 0.52)) == pytest.approx(0.2)  # straight left of the square
+    assert clearance(occ, (0.3, 0.3)) == pytest.approx(math.hypot(0.2, 0.2))  # towards its corner
+    assert clearance(occ, (0.1, 0.9), search_radius=0.5) == pytest.approx(0.1)  # the map border
+    assert footprint_collides(occ, (0.3, 0.52), 0.2)  # touching counts
+    assert not footprint_collides(occ, (0.3, 0.52), 0.19)
+    assert footprint_collides(occ, (-0.5, 0.5), 0.1)  # outside the map

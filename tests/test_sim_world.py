@@ -206,3 +206,20 @@ def test_bad_inputs(world):
         world.collides((np.nan, 0.0, 0.0))
     with pytest.raises(UnknownSceneError, match="apartment_0"):
         world.load("nowhere")
+
+
+def test_cli_scenes_json_and_render(tmp_path, capsys):
+    import json
+
+    from stereonav.cli.main import main
+
+    assert main(["scenes", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert len(out["scenes"]) == 13 and {"name", "split", "style", "rooms", "width_m"} <= set(out["scenes"][0])
+    assert main(["render", "apartment_4", "--out", str(tmp_path), "--resolution", "64", "48", "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    for name in ("left", "right", "depth", "voxels", "topdown"):
+        assert (tmp_path / f"{name}.png").stat().st_size > 1000
+    assert info["occupied_voxels"] > 0
+    assert main(["render", "nowhere", "--out", str(tmp_path)]) == 2
+    assert "apartment_0" in capsys.readouterr().err

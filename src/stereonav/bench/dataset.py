@@ -40,8 +40,12 @@ def _pinned_to_one_core():
     return ctx()
 
 
-def read_throughput(root: Path, keys=None, grid_n: int = 64, n: int = 500, reps: int = 3, seed: int = 0) -> float:
-    """Median random samples/s of ``DemoDataset(root, "all", keys, grid_n)`` on one core."""
+def read_throughput(root: Path, keys=None, grid_n: int = 64, n: int = 500, reps: int = 3, seed: int = 0) -> dict:
+    """Random samples/s of ``DemoDataset(root, "all", keys, grid_n)`` on one core, medians over ``reps``.
+
+    ``wall``: per wall-clock second; ``cpu``: per second of this process's CPU time, which is what
+    one core can do even when other processes compete for it (the shared machine's usual state).
+    """
     import torch
 
     from stereonav.datasets import schema as S
@@ -49,7 +53,7 @@ def read_throughput(root: Path, keys=None, grid_n: int = 64, n: int = 500, reps:
 
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
-    rates = []
+    rates, cpu_rates = [], []
     try:
         with _pinned_to_one_core():
             ds = DemoDataset(root, split="all", keys=keys or S.TRAINING_KEYS, grid_n=grid_n)
@@ -58,14 +62,15 @@ def read_throughput(root: Path, keys=None, grid_n: int = 64, n: int = 500, reps:
                 ds[int(i)]
             for _ in range(reps):
                 idx = rng.integers(0, len(ds), n)
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 for i in idx:
                     ds[int(i)]
                 rates.append(n / (time.perf_counter() - t0))
+                cpu_rates.append(n / max(time.process_time() - c0, 1e-9))
             ds.close()
     finally:
         torch.set_num_threads(threads)
-    return statistics.median(rates)
+    return {"wall": statistics.median(rates), "cpu": statistics.median(cpu_rates)}
 
 
 def run(
@@ -102,8 +107,11 @@ def run(
             "collect_frames_per_s": result.steady_frames_per_second,
             "collect_frames_per_s_wall": result.frames_per_second,
             "collect_startup_s": result.startup_seconds,
-            "read_samples_per_s": read,
-            "read_policy_samples_per_s": policy,
+            "read_samples_per_s": read["wall"],
+            "read_samples_per_cpu_s": read["cpu"],
+            "read_policy_samples_per_s": policy["wall"],
+            "read_policy_samples_per_cpu_s": policy["cpu"],
+            "load_average": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
             "kb_per_frame": info["bytes_per_frame"] / 1024.0,
             "targets": TARGETS,
         }
@@ -119,12 +127,18 @@ def format_table(r: dict) -> str:
             f"≥ {TARGETS['collect_frames_per_s']:.0f}",
         ),
         ("collect, wall clock incl. start-up", f"{r['collect_frames_per_s_wall']:.1f} frames/s", "—"),
-        ("random training samples (L, R, 64³, goal, action), 1 core", f"{r['read_samples_per_s']:.0f} samples/s",
-         f"≥ {TARGETS['read_samples_per_s']:.0f}"),
-        ("random policy samples (16³ voxels, goal, action), 1 core", f"{r['read_policy_samples_per_s']:.0f} samples/s", "—"),
+        ("random training samples (L, R, 64³, goal, action), 1 core", f"{r['read_samples_per_s']:.0f} samples/s "
+         f"({r['read_samples_per_cpu_s']:.0f} per CPU-second)", f"≥ {TARGETS['read_samples_per_s']:.0f}"),
+        ("random policy samples (16³ voxels, goal, action), 1 core", f"{r['read_policy_samples_per_s']:.0f} samples/s "
+         f"({r['read_policy_samples_per_cpu_s']:.0f} per CPU-second)", "—"),
         ("disk per frame (RGB×2, depth, 64³ voxels, goal, action, pose)", f"{r['kb_per_frame']:.1f} KB",
          f"≤ {TARGETS['kb_per_frame']:.0f}"),
     ]
     lines = ["| what | median | target |", "|---|---|---|"] + [f"| {a} | {b} | {c} |" for a, b, c in rows]
-    lines.append(f"\n({r['episodes']} episodes, {r['frames']} frames collected in {r['scene']})")
+    load = r.get("load_average")
+    lines.append(
+        f"\n({r['episodes']} episodes, {r['frames']} frames collected in {r['scene']}"
+        + (f"; load average {load:.1f} during the run" if load is not None else "")
+        + ")"
+    )
     return "\n".join(lines)

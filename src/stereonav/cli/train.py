@@ -15,6 +15,19 @@ def _stage_epochs(text: str) -> tuple[str, int]:
     return name.strip(), int(value)
 
 
+def _key_value(text: str) -> tuple[str, object]:
+    import json
+
+    key, sep, value = text.partition("=")
+    if not sep or not key.strip():
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
+    try:
+        parsed = json.loads(value)  # numbers, true/false, null, lists
+    except ValueError:
+        parsed = value  # a plain string (a path)
+    return key.strip(), parsed
+
+
 def configure(p: argparse.ArgumentParser) -> None:
     from stereonav.configs.presets import PRESET_NAMES  # light: dataclasses only
 
@@ -36,6 +49,8 @@ def configure(p: argparse.ArgumentParser) -> None:
                    help="bf16 autocast (default: the preset's choice)")
     p.add_argument("--seed", type=int, default=None, help="seed (default: the preset's)")
     p.add_argument("--num-workers", type=int, default=None, help="DataLoader workers (default: the preset's)")
+    p.add_argument("--model-option", type=_key_value, action="append", default=[], metavar="KEY=VALUE",
+                   help="a field of the method's model config (e.g. resnet_weights=/path/r18.pth); repeatable")
     p.add_argument("--device", default="auto", choices=("auto", "cpu", "cuda"), help="where to train")
     p.add_argument("--stop-after", type=int, default=None, metavar="N",
                    help="stop after N epochs in this invocation (resumable with --resume)")
@@ -60,7 +75,10 @@ def resolve_preset(args: argparse.Namespace):
             train[name] = getattr(args, arg)
     if not args.progress:
         train["progress"] = False
-    return preset.replace(train=train, model={"grid_n": args.grid})
+    model = {"grid_n": args.grid}
+    if args.model_option:
+        model["options"] = {**preset.model.options, **dict(args.model_option)}
+    return preset.replace(train=train, model=model)
 
 
 def run(args: argparse.Namespace) -> int:

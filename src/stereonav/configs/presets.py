@@ -37,8 +37,9 @@ class ModelConfig:
     """Voxels per side of the occupancy grid the perception predicts / the policy reads (64, 16, 4)."""
     alpha: float = 0.1
     """Weight of the policy loss in the joint stage, L = L_p + alpha · L_o (paper §IV-C)."""
-    pretrained: str | None = None
-    """Optional local path (or loader name) of pretrained backbone weights; none can be downloaded here."""
+    options: dict = field(default_factory=dict)
+    """Further fields of the method's model config (``stereonav.policy``), e.g. a local path to
+    pretrained weights ``{"resnet_weights": "/path/resnet18.pth"}``; none can be downloaded here."""
 
 
 @dataclass(frozen=True)

@@ -204,7 +204,11 @@ def collect_episode(scene: str, index: int) -> dict:
         agent = _make_agent(cfg["agent"])
         obs, info = env.reset(options={"episode": episode})
         info = dict(info, occupancy_map=occ)
-        agent.reset(info)
+        try:
+            agent.reset(info)
+        except (StereoNavError, ValueError) as exc:  # e.g. the expert's planner finds no path: draw again
+            last_reason = f"agent reset failed: {exc}"
+            continue
         with EpisodeWriter(out, scene, index, env.camera, grid) as writer:
             while True:
                 action = env.robot.clip_action(agent.act(obs, info)).astype(np.float32)
@@ -343,10 +347,12 @@ def collect(
     ]
     result = CollectResult(out=str(out), skipped_existing=len(existing), removed_tmp=removed)
     t0 = time.perf_counter()
-    if tasks:
-        _run_pool(out, config, tasks, workers, progress, result, on_episode)
-    result.seconds = time.perf_counter() - t0
-    refresh_split(out)
+    try:
+        if tasks:
+            _run_pool(out, config, tasks, workers, progress, result, on_episode)
+    finally:  # also after Ctrl-C: the listing matches the whole episodes on disk
+        result.seconds = time.perf_counter() - t0
+        refresh_split(out)
     if result.failures:
         raise StereoNavError(
             f"{len(result.failures)} episodes could not be collected (the rest are saved; --resume retries): "
@@ -394,8 +400,9 @@ def _run_pool(out, config, tasks, workers, show_progress, result, on_episode) ->
                         if on_episode is not None:
                             on_episode(res)
                     bar.update(1)
-                if first_frame_at is not None:  # rate since the workers started producing (start-up excluded)
-                    elapsed = max(time.perf_counter() - first_frame_at, 1e-9)
+                # rate since the workers started producing (start-up excluded), once it means something
+                elapsed = time.perf_counter() - first_frame_at if first_frame_at is not None else 0.0
+                if elapsed > 1.0:
                     bar.set_postfix_str(f"{recorded / elapsed:.1f} frames/s, {result.frames} frames kept")
         except BaseException:
             for fut in pending:

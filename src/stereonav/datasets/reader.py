@@ -124,7 +124,6 @@ class EpisodeReader:
         self._ds = {k: self._f[k] for k in self._f.keys()}
         self._small = {k: self._ds[k][()] for k in SMALL_KEYS if k in self._ds}
         self.grid_n = int(self._ds[K.VOXELS].attrs.get("grid_n", a.get("grid_n", 64)))
-        self._image_filter = {k: _attr_str(self._ds[k].attrs.get("filter", "none")) for k in S.IMAGE_KEYS}
         self._depth_scale = float(self._ds[K.DEPTH].attrs.get("scale", S.DEPTH_SCALE))
 
     def __len__(self) -> int:
@@ -143,8 +142,7 @@ class EpisodeReader:
 
     def image(self, key: str, t: int) -> np.ndarray:
         """(H, W, 3) uint8 RGB of camera ``key`` (LEFT or RIGHT) at step ``t``."""
-        raw = self._chunk(key, t)
-        return S.unfilter_image(raw) if self._image_filter[key] == S.IMAGE_FILTER else raw
+        return self._chunk(key, t)
 
     def depth(self, t: int) -> np.ndarray:
         """(H, W) float32 metres; 0 where there was no return."""

@@ -16,9 +16,7 @@ expert action taken from it (the action that leads to frame ``t + 1``):
 =============  ================  ===========  =========================================================
 dataset        shape             dtype        encoding
 =============  ================  ===========  =========================================================
-left, right    (T, H, W, 3)      uint8        RGB; horizontal delta ("sub") prefilter, then gzip-3,
-                                              one chunk per frame. Lossless. Decode with
-                                              :func:`unfilter_image`.
+left, right    (T, H, W, 3)      uint8        RGB, gzip level 3, one chunk per frame. Lossless.
 depth          (T, H, W)         uint16       millimetres along the left optical axis, rounded
                                               (±0.5 mm); 0 = no return; shuffle + gzip-1.
 voxels         (T, n³ / 8)       uint8        the (n, n, n) [x, y, z] occupancy grid, C order,
@@ -70,13 +68,13 @@ STORED_DTYPES = {
     STEP: np.int32,
 }
 
-IMAGE_FILTER = "sub"
-"""Prefilter of the RGB datasets (attribute ``filter``): byte-wise difference to the left neighbour."""
 GZIP_LEVEL = 1
 """gzip level of depth and voxels (small after compression either way)."""
 IMAGE_GZIP_LEVEL = 3
-"""gzip level of the RGB images: level 3 inflates ~20 % faster than level 1 (fewer, longer matches)
-and is ~10 % smaller, for ~2 ms more encoding per image in the collector (measured at 336×188)."""
+"""gzip level of the RGB images. Measured on rendered 336×188 frames (one core): level 3 inflates
+in ~0.62 ms (level 1: ~0.72 ms) to ~60 KB (level 1: ~68 KB) and encodes in ~3.3 ms (level 1: ~1.8 ms).
+A PNG-style horizontal-delta prefilter saves another ~7 % of disk but costs more to decode than
+it saves in inflate time, and reading speed is the tighter budget."""
 DEPTH_SCALE = 1000.0
 """Depth is stored as ``round(depth * DEPTH_SCALE)`` in uint16 (millimetres; max 65.535 m)."""
 
@@ -139,22 +137,6 @@ def split_of(scene: str, index: int) -> str:
 
 
 # -- encodings -----------------------------------------------------------------------------------
-def filter_image(img: np.ndarray) -> np.ndarray:
-    """(H, W, 3) uint8 → the same shape, each pixel minus its left neighbour (mod 256), like PNG's Sub.
-
-    Neighbouring pixels are similar, so the differences are small numbers that gzip packs ~25 %
-    tighter than the raw image, and decoding it is one cumulative sum.
-    """
-    out = img.copy()
-    out[..., 1:, :] -= img[..., :-1, :]
-    return out
-
-
-def unfilter_image(filtered: np.ndarray) -> np.ndarray:
-    """Inverse of :func:`filter_image` (works on (..., H, W, 3))."""
-    return np.cumsum(filtered, axis=-2, dtype=np.uint8)
-
-
 def encode_depth(depth: np.ndarray) -> np.ndarray:
     """float metres (H, W) → uint16 millimetres; non-finite or non-positive depth → 0 (no return)."""
     d = np.asarray(depth, dtype=np.float64)

@@ -66,7 +66,6 @@ def make_meta(
             "val_fraction": 1.0 / S.VAL_FRACTION_DENOMINATOR,
         },
         "depth_scale": S.DEPTH_SCALE,
-        "image_filter": S.IMAGE_FILTER,
         "config": dict(config or {}),
     }
 
@@ -137,8 +136,6 @@ class EpisodeWriter:
                 K.VOXELS, (0, nbytes), np.uint8, maxshape=(None, nbytes), chunks=(1, nbytes), **gz
             ),
         }
-        for key in S.IMAGE_KEYS:
-            self._big[key].attrs["filter"] = S.IMAGE_FILTER
         self._big[K.DEPTH].attrs["scale"] = S.DEPTH_SCALE
         self._big[K.DEPTH].attrs["units"] = "mm"
         self._big[K.VOXELS].attrs["grid_n"] = grid.n
@@ -172,8 +169,8 @@ class EpisodeWriter:
         i = self._n
         for ds in self._big.values():
             ds.resize(i + 1, axis=0)
-        self._big[K.LEFT][i] = S.filter_image(left)
-        self._big[K.RIGHT][i] = S.filter_image(right)
+        self._big[K.LEFT][i] = left
+        self._big[K.RIGHT][i] = right
         self._big[K.DEPTH][i] = S.encode_depth(depth)
         self._big[K.VOXELS][i] = S.pack_voxels(voxels)
         self._small[K.GOAL].append(np.asarray(goal, np.float32).reshape(3))

@@ -93,6 +93,7 @@ class PointNavEnv(gym.Env):
         self._pose = np.zeros(3)
         self._last_frame: dict[str, np.ndarray] | None = None
         self._distance_field = None
+        self._map = None
 
     # -- world access -------------------------------------------------------------------------
     @property
@@ -108,7 +109,9 @@ class PointNavEnv(gym.Env):
     @property
     def occupancy_map(self):
         """The scene's global top-down map (privileged: for the expert and for metrics only)."""
-        return self.world.occupancy_map()
+        if self._map is None or self._map[0] != self.scene_spec.name:
+            self._map = (self.scene_spec.name, self.world.occupancy_map())
+        return self._map[1]
 
     @property
     def pose(self) -> np.ndarray:

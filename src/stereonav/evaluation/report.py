@@ -471,7 +471,7 @@ def plot_scene_trajectories(
     import matplotlib
 
     methods = order_methods(per_method)
-    ncols = min(len(methods), 3)
+    ncols = 2 if len(methods) == 4 else min(len(methods), 3)
     nrows = math.ceil(len(methods) / ncols)
     extent = None
     if occupancy_map is not None:
@@ -510,9 +510,9 @@ def plot_scene_trajectories(
                 ax.scatter([traj[-1, 0]], [traj[-1, 1]], marker="x", s=30, color=cmaps[False](1.0), linewidth=1.4, zorder=4)
         n_ok = sum(bool(r["success"]) for r in recs)
         ax.set_title(f"{method_label(m)} ({m}): {n_ok}/{len(recs)} succeeded", fontsize=10)
-        if extent is not None:
-            ax.set_xlim(extent[0], extent[1])
-            ax.set_ylim(extent[2], extent[3])
+        if extent is not None:  # a little margin: markers on the map's edge stay whole
+            ax.set_xlim(extent[0] - 0.15, extent[1] + 0.15)
+            ax.set_ylim(extent[2] - 0.15, extent[3] + 0.15)
         ax.set_aspect("equal")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
@@ -908,7 +908,7 @@ def write_report(
         },
         "scenes": {s: split_of[s] for s in scenes},
         "ranking": _split_marks(summaries),
-        "cost": _cost_rows(cost_table),
+        "cost": {k: v for k, v in (cost_table or {}).items() if not k.startswith("_")},  # as given
         "cost_notes": {k: v for k, v in (cost_table or {}).items() if k.startswith("_")},
         "ablations": {
             "modular": {k: e["agg"] for k, e in abl["modular"].items() if e["agg"] is not None},

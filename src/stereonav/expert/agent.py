@@ -25,7 +25,8 @@ Per step (``act``):
    |ω| would exceed ω_max so the arc is kept;
 5. safety: if the step's swept footprint would touch an obstacle cell of the (non-inflated) map,
    halve v; failing that pick the safe slow arc that ends closest to the target (a tiny dynamic
-   window), else turn in place (a disk turning in place never collides).
+   window), else turn in place towards the nearest heading from which a short straight step is
+   safe and gets closer (a disk turning in place never collides).
 """
 
 from __future__ import annotations
@@ -171,9 +172,9 @@ class ExpertAgent:
     def _escape(self, pose: np.ndarray, target: np.ndarray, alpha: float) -> np.ndarray:
         """The pursuit step would touch something: the safe slow arc that gets closest to the target, else turn.
 
-        A small dynamic-window search (a few speeds × turn rates). Turning in place is always safe;
-        it is aimed at the target, or at full rate when already aligned, so the robot never freezes
-        with (0, 0) in front of an obstacle.
+        A small dynamic-window search (a few speeds × turn rates); if no arc helps, turn in place
+        towards the nearest workable heading (always safe for a disk), so the robot never freezes
+        with (0, 0) in front of an obstacle and never dithers left-right.
         """
         robot = self.config.robot
         best, best_cost = None, math.inf
@@ -185,12 +186,21 @@ class ExpertAgent:
                 cost = float(np.linalg.norm(target - nxt[:2]))
                 if cost < best_cost:
                     best, best_cost = (v, float(w)), cost
-        if best is not None and best_cost < float(np.linalg.norm(target - pose[:2])):
+        here = float(np.linalg.norm(target - pose[:2]))
+        if best is not None and best_cost < here:
             return np.array(best, dtype=np.float32)
-        if abs(alpha) > self.config.turn_exit_angle:
-            self._turning = True
-            return self._turn_in_place(alpha)
-        return np.array([0.0, math.copysign(robot.w_max, alpha if alpha else 1.0)], dtype=np.float32)
+        # Pinned: find the nearest heading (either way round) from which a short straight step is safe
+        # and gets closer to the target, and turn towards it.
+        first = 1.0 if alpha >= 0 else -1.0
+        step = robot.w_max * robot.control_period  # one control step of turning
+        slow = 0.1 * robot.v_max
+        for k in range(1, int(math.ceil(math.pi / step)) + 1):
+            for sign in (first, -first):
+                probe = np.array([pose[0], pose[1], pose[2] + sign * k * step])
+                nxt = integrate_unicycle(probe, slow, 0.0, robot.control_period)
+                if float(np.linalg.norm(target - nxt[:2])) < here and self._step_is_safe(probe, slow, 0.0):
+                    return np.array([0.0, sign * robot.w_max], dtype=np.float32)
+        return self._turn_in_place(alpha if abs(alpha) > 1e-3 else math.pi)
 
     # -- planning -----------------------------------------------------------------------------
     def _plan(self, xy: np.ndarray) -> bool:
@@ -228,7 +238,10 @@ class ExpertAgent:
         self._plan(xy)  # keeps the old path if no new one is found
 
     def _snap(self, xy: np.ndarray, radius: float) -> np.ndarray | None:
-        """``xy`` if its cell is free on the map inflated by ``radius``, else the nearest free cell centre within ``snap_distance``."""
+        """``xy`` if its cell is free on the map inflated by ``radius``, else the nearest free cell centre.
+
+        None when no free cell lies within ``snap_distance``.
+        """
         inflated = inflate(self.occ, radius)
         if inflated.is_free(xy):
             return np.asarray(xy, dtype=np.float64)

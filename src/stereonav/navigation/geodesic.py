@@ -138,6 +138,7 @@ def _inflated(occ: OccupancyMap, radius: float) -> _Inflated:
             _CACHE.move_to_end(key)
             return hit
     grid = _inflate_grid(occ.grid, float(radius), occ.resolution)
+    grid.flags.writeable = False  # shared through the cache: editing it would corrupt later plans
     entry = _Inflated(OccupancyMap(grid, occ.origin, occ.resolution))
     with _CACHE_LOCK:
         _CACHE[key] = entry
@@ -156,7 +157,7 @@ def inflate(occ: OccupancyMap, radius: float) -> OccupancyMap:
     """The map with every obstacle grown by ``radius`` metres (a disk), outside the map counting as obstacle.
 
     A cell is blocked when its centre is closer than ``radius`` to an obstacle cell's square or to
-    the map border. The result is cached per (map content, radius); treat it as read-only.
+    the map border. The result is cached per (map content, radius) and its grid is read-only.
     """
     return _inflated(occ, radius).occ
 
@@ -219,7 +220,7 @@ def astar_cells(free: np.ndarray, start_rc, goal_rc, corner_cutting: bool = Fals
     rows, cols = free.shape
     sr, sc = int(start_rc[0]), int(start_rc[1])
     gr, gc = int(goal_rc[0]), int(goal_rc[1])
-    for name, (r, c) in (("start", (sr, sc)), ("goal", (gr, gc))):
+    for r, c in ((sr, sc), (gr, gc)):
         if not (0 <= r < rows and 0 <= c < cols) or not free[r, c]:
             return None
     padded = np.pad(free, 1, constant_values=False).ravel().tolist()

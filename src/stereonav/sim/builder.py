@@ -80,6 +80,13 @@ def build_spec(scene: SceneSpec, camera: CameraSpec = CameraSpec(), robot: Robot
     spec.visual.headlight.specular = [0.05, 0.05, 0.05]
 
     _add_materials(spec, scene)
+    known = {m.name for m in scene.materials}
+
+    def check(material: str, what: str) -> str:
+        if material and material not in known:
+            raise ValueError(f"scene {scene.name!r}: {what} uses material {material!r}, which is not in scene.materials ({sorted(known)})")
+        return material
+
     world = spec.worldbody
     x0, x1, y0, y1 = scene.bounds
 
@@ -91,11 +98,15 @@ def build_spec(scene: SceneSpec, camera: CameraSpec = CameraSpec(), robot: Robot
     for room in scene.room_list:
         rx0, rx1, ry0, ry1 = room.rect
         shell(type=mujoco.mjtGeom.mjGEOM_PLANE, pos=[(rx0 + rx1) / 2, (ry0 + ry1) / 2, 0.0],
-              size=[(rx1 - rx0) / 2, (ry1 - ry0) / 2, 0.05], material=room.floor_material, name=f"floor_{room.label}_{rx0:.2f}_{ry0:.2f}")
+              size=[(rx1 - rx0) / 2, (ry1 - ry0) / 2, 0.05], material=check(room.floor_material, f"room {room.label}"), name=f"floor_{room.label}_{rx0:.2f}_{ry0:.2f}")
     if not scene.room_list:
         shell(type=mujoco.mjtGeom.mjGEOM_PLANE, pos=[(x0 + x1) / 2, (y0 + y1) / 2, 0.0], size=[(x1 - x0) / 2, (y1 - y0) / 2, 0.05], rgba=[0.6, 0.6, 0.6, 1])
-    shell(type=mujoco.mjtGeom.mjGEOM_BOX, pos=[(x0 + x1) / 2, (y0 + y1) / 2, scene.ceiling_height + 0.05],
-          size=[(x1 - x0) / 2, (y1 - y0) / 2, 0.05], material=scene.ceiling_material, name="ceiling")
+    ceiling = shell(type=mujoco.mjtGeom.mjGEOM_BOX, pos=[(x0 + x1) / 2, (y0 + y1) / 2, scene.ceiling_height + 0.05],
+                    size=[(x1 - x0) / 2, (y1 - y0) / 2, 0.05], name="ceiling")
+    if scene.ceiling_material in known:
+        ceiling.material = scene.ceiling_material
+    else:  # hand-made scenes may leave the ceiling plain
+        ceiling.rgba = [0.92, 0.92, 0.9, 1.0]
 
     meshes_added: set[str] = set()
     for i, it in enumerate(scene.items):
@@ -109,7 +120,7 @@ def build_spec(scene: SceneSpec, camera: CameraSpec = CameraSpec(), robot: Robot
         if not it.visible:
             g.rgba = [1.0, 0.0, 1.0, 0.3]
         elif it.material:
-            g.material = it.material
+            g.material = check(it.material, f"item {i} ({it.label})")
         if it.kind == "box":
             g.type = mujoco.mjtGeom.mjGEOM_BOX
             g.size = list(it.size)

@@ -93,19 +93,23 @@ class World:
         self.set_pose(self._pose)
 
     @property
-    def scene(self) -> SceneSpec:
+    def scene(self) -> SceneSpec | None:
+        """The loaded scene, None before the first ``load``."""
+        return self._scene
+
+    def _loaded(self) -> SceneSpec:
         if self._scene is None:
             raise StereoNavError("no scene loaded: call World.load(name) first")
         return self._scene
 
     @property
     def model(self) -> mujoco.MjModel:
-        self.scene  # noqa: B018 - raises if nothing is loaded
+        self._loaded()
         return self._built.model  # type: ignore[union-attr]
 
     @property
     def data(self) -> mujoco.MjData:
-        self.scene  # noqa: B018
+        self._loaded()
         return self._data  # type: ignore[return-value]
 
     # -- pose and collisions --------------------------------------------------------------------------
@@ -186,7 +190,7 @@ class World:
             raise ValueError(f"map resolution must be positive, got {resolution}")
         if resolution not in self._maps:
             band = (FLOOR_CLEARANCE, robot_top(self.camera, self.robot))
-            grid, origin = rasterize(self.colliders(), self.scene.bounds, resolution, band)
+            grid, origin = rasterize(self.colliders(), self._loaded().bounds, resolution, band)
             self._maps[resolution] = OccupancyMap(grid, origin, resolution)
         om = self._maps[resolution]
         return OccupancyMap(om.grid.copy(), om.origin, om.resolution)
@@ -274,31 +278,34 @@ def _as_pose(pose) -> np.ndarray:
     return p
 
 
-def default_view_pose(world: World) -> np.ndarray:
-    """A free pose in the largest room looking along its longest clear line of sight (for renders)."""
+def default_view_pose(world: World, fov_rays: int = 9) -> np.ndarray:
+    """A free pose in the largest room looking into it: among free spots with some clearance,
+    the (position, heading) whose camera rays (across the horizontal field of view) run longest
+    before they hit an obstacle on the occupancy map. Deterministic; used by ``stereonav render``."""
     from scipy import ndimage  # noqa: PLC0415
 
     om = world.occupancy_map()
     clearance = ndimage.distance_transform_edt(~om.grid) * om.resolution  # (rows, cols) metres
-    room = max(world.scene.room_list, key=lambda r: r.area) if world.scene.room_list else None
+    scene = world._loaded()
+    room = max(scene.room_list, key=lambda r: r.area) if scene.room_list else None
     rows, cols = np.indices(om.grid.shape)
-    xy = om.cell_to_world(np.stack([rows, cols], axis=-1))
+    xy = om.cell_to_world(np.stack([rows, cols], axis=-1))  # (rows, cols, 2)
+    ok = clearance > world.robot.radius + 0.2
     if room is not None:
         x0, x1, y0, y1 = room.rect
         inside = (xy[..., 0] > x0) & (xy[..., 0] < x1) & (xy[..., 1] > y0) & (xy[..., 1] < y1)
-        clearance = np.where(inside, clearance, 0.0)
-    # prefer spots near a wall (more of the room in view) that still leave the robot room to stand
-    score = np.where(clearance > world.robot.radius + 0.15, 1.0 / (clearance + 0.5), 0.0)
-    r, c = np.unravel_index(int(np.argmax(score)), score.shape)
-    x, y = xy[r, c]
-    best_yaw, best_len = 0.0, -1.0
-    for yaw in np.linspace(-math.pi, math.pi, 24, endpoint=False):
-        length = 0.0
-        while length < 8.0:
-            px, py = x + (length + 0.05) * math.cos(yaw), y + (length + 0.05) * math.sin(yaw)
-            if not om.is_free(np.array([px, py])):
-                break
-            length += 0.05
-        if length > best_len:
-            best_yaw, best_len = float(yaw), length
-    return np.array([x, y, best_yaw])
+        ok = ok & inside if (ok & inside).any() else ok
+    candidates = xy[ok][:: max(1, int(ok.sum()) // 150)]  # (N, 2), ~150 spots
+    half_fov = math.radians(world.camera.hfov_deg) / 2
+    steps = np.arange(0.05, 8.0, 0.05)  # (S,)
+    best, best_score = np.array([*candidates[0], 0.0]), -1.0
+    for x, y in candidates:
+        for yaw in np.linspace(-math.pi, math.pi, 16, endpoint=False):
+            angles = yaw + np.linspace(-half_fov * 0.8, half_fov * 0.8, fov_rays)  # (R,)
+            pts = np.stack([x + np.outer(np.cos(angles), steps), y + np.outer(np.sin(angles), steps)], axis=-1)  # (R, S, 2)
+            free = om.is_free(pts)  # (R, S)
+            lengths = np.where(free.all(axis=1), steps[-1], np.argmin(free, axis=1) * 0.05)  # (R,)
+            score = float(np.minimum(lengths, 5.0).mean())
+            if score > best_score:
+                best, best_score = np.array([x, y, float(yaw)]), score
+    return best

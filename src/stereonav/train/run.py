@@ -57,8 +57,12 @@ def build_training_model(method: str, preset: Preset, camera, grid, grid_n: int)
     """The method's model, built for the dataset's camera and grid (from ``stereonav.policy``)."""
     from stereonav.policy import build_model
 
-    overrides = {"camera": camera, "grid": grid, "policy_grid": grid_n, "alpha": preset.model.alpha}
-    return build_model(method, overrides)
+    overrides = {"camera": camera, "grid": grid, "policy_grid": grid_n, "alpha": preset.model.alpha,
+                 **preset.model.options}
+    try:
+        return build_model(method, **overrides)
+    except TypeError as exc:  # an unknown --model-option field
+        raise ValueError(f"cannot build the {method!r} model: {exc}") from exc
 
 
 def train_method(*, method: str, data: Path, out: Path, preset: Preset, modular: bool = True, grid_n: int = 64,

@@ -1,0 +1,90 @@
+"""``LearnedAgent``: any trained method behind the :class:`stereonav.agents.Agent` protocol.
+
+Observation in (one control step): ``LEFT``/``RIGHT`` uint8 (H, W, 3), ``GOAL`` (3,) float and,
+for ``gt-grid`` only, ``VOXELS`` (n, n, n). Action out: float32 ``(v, ω)`` clipped to the robot's
+limits. The model runs in eval mode under ``torch.inference_mode()``, in bf16 autocast when that
+is faster on this CPU (AMX) — see docs/models.md for the measurements.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+
+from stereonav.constants import GOAL, LEFT, RIGHT, VOXELS
+from stereonav.geometry.camera import CameraSpec
+from stereonav.geometry.grid import GridSpec
+from stereonav.geometry.robot import RobotSpec
+
+# Methods whose networks run faster in bf16 autocast on AMX CPUs (measured, docs/models.md).
+_BF16_METHODS = ("snn", "resnet", "mono-depth", "stereo-depth")
+
+
+def cpu_has_amx_bf16() -> bool:
+    try:
+        return bool(torch.cpu._is_amx_tile_supported())
+    except Exception:  # pragma: no cover - older torch / non-x86
+        return False
+
+
+class LearnedAgent:
+    privileged = False
+
+    def __init__(self, model: torch.nn.Module, camera: CameraSpec, grid: GridSpec,
+                 robot: RobotSpec | None = None, bf16: bool | None = None):
+        cfg = model.config
+        if cfg.camera.resolution != camera.resolution:
+            raise ValueError(
+                f"model was built for {cfg.camera.width}x{cfg.camera.height} images, the camera gives "
+                f"{camera.width}x{camera.height}"
+            )
+        if cfg.grid != grid:
+            raise ValueError(f"model was trained on grid {cfg.grid}, the environment uses {grid}")
+        self.model = model.eval()
+        self.camera, self.grid = camera, grid
+        self.robot = robot or RobotSpec()
+        self.method = cfg.method
+        self.needs_voxels = self.method == "gt-grid"
+        if bf16 is None:
+            bf16 = self.method in _BF16_METHODS and cpu_has_amx_bf16()
+        self.bf16 = bool(bf16)
+        self._device = next(model.parameters()).device
+
+    def reset(self, info: dict[str, Any]) -> None:
+        """Nothing to reset: the policy is reactive (the paper drops the LSTM)."""
+
+    def _image(self, obs: dict, key: str) -> torch.Tensor:
+        if key not in obs:
+            raise KeyError(f"observation has no {key!r} image")
+        img = np.asarray(obs[key])
+        expected = (self.camera.height, self.camera.width, 3)
+        if img.shape != expected:
+            raise ValueError(f"{key} image has shape {img.shape}, expected (H, W, 3) = {expected}")
+        if img.dtype != np.uint8:
+            raise ValueError(f"{key} image must be uint8, got {img.dtype}")
+        return torch.from_numpy(np.ascontiguousarray(img))[None]  # (1, H, W, 3)
+
+    def batch(self, obs: dict) -> dict[str, torch.Tensor]:
+        goal = np.asarray(obs.get(GOAL), dtype=np.float32) if GOAL in obs else None
+        if goal is None or goal.shape != (3,):
+            raise ValueError(f"observation needs {GOAL!r} of shape (3,), got {None if goal is None else goal.shape}")
+        batch = {GOAL: torch.from_numpy(goal)[None]}
+        if self.method != "gt-grid":
+            batch[LEFT] = self._image(obs, LEFT)
+            batch[RIGHT] = self._image(obs, RIGHT)
+        if self.needs_voxels:
+            if VOXELS not in obs:
+                raise KeyError("the gt-grid agent needs the ground-truth VOXELS observation")
+            vox = np.asarray(obs[VOXELS])
+            if vox.shape != self.grid.shape:
+                raise ValueError(f"{VOXELS} has shape {vox.shape}, expected {self.grid.shape}")
+            batch[VOXELS] = torch.from_numpy(np.ascontiguousarray(vox))[None]
+        return batch
+
+    def act(self, observation: dict[str, np.ndarray], info: dict[str, Any] | None = None) -> np.ndarray:
+        batch = self.batch(observation)
+        with torch.inference_mode(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.bf16):
+            action = self.model.predict_action(batch)[0].float().cpu().numpy()
+        return self.robot.clip_action(action).astype(np.float32)

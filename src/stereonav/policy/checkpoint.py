@@ -1,0 +1,124 @@
+"""Checkpoints: a model's weights with its config, method and free-form extras, safe to load.
+
+A checkpoint is untrusted input: it is read with ``torch.load(weights_only=True)`` and holds only
+tensors and plain values (dicts, lists, str, numbers, bool, None). Written atomically (a temporary
+file in the same directory, then ``os.replace``) so a crash never leaves half a file.
+
+Layout: ``{"format": "stereonav-checkpoint", "version": 1, "method": str, "config": dict,
+"state_dict": {name: tensor}, "extra": dict}``.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import nn
+
+from stereonav.errors import CheckpointError
+from stereonav.geometry.grid import GridSpec
+
+FORMAT = "stereonav-checkpoint"
+VERSION = 1
+
+
+def _check_plain(value: Any, where: str) -> None:
+    if value is None or isinstance(value, (bool, int, float, str, torch.Tensor)):
+        return
+    if isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            _check_plain(v, f"{where}[{i}]")
+        return
+    if isinstance(value, dict):
+        for k, v in value.items():
+            if not isinstance(k, str):
+                raise TypeError(f"{where} has a non-string key {k!r}")
+            _check_plain(v, f"{where}.{k}")
+        return
+    raise TypeError(f"{where} is a {type(value).__name__}; checkpoints store only plain values and tensors")
+
+
+def save_checkpoint(path, model: nn.Module, config, method: str, extra: dict | None = None) -> Path:
+    """Write ``model``'s weights with ``config`` (dataclass or dict) and ``extra``; returns the path."""
+    path = Path(path)
+    cfg = config.to_dict() if hasattr(config, "to_dict") else dict(config)
+    extra = dict(extra or {})
+    _check_plain(cfg, "config")
+    _check_plain(extra, "extra")
+    payload = {
+        "format": FORMAT,
+        "version": VERSION,
+        "method": str(method),
+        "config": cfg,
+        "state_dict": {k: v.detach().cpu() for k, v in model.state_dict().items()},
+        "extra": extra,
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            torch.save(payload, f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def read_checkpoint(path) -> dict:
+    """The validated payload (no model built)."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"checkpoint not found: {path}")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:
+        raise CheckpointError(f"{path} is not a readable checkpoint: {str(exc).splitlines()[0]}") from exc
+    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
+        raise CheckpointError(f"{path} is not a stereonav checkpoint")
+    if payload.get("version") != VERSION:
+        raise CheckpointError(f"{path} has checkpoint version {payload.get('version')}, this build reads {VERSION}")
+    for key in ("method", "config", "state_dict"):
+        if key not in payload:
+            raise CheckpointError(f"{path} lacks {key!r}")
+    return payload
+
+
+def load_checkpoint(path, expected_method: str | None = None, expected_grid: int | GridSpec | None = None):
+    """Rebuild the model from a checkpoint → ``(model, config, extra)``; the model is in eval mode.
+
+    ``expected_method``: refuse a checkpoint of another method. ``expected_grid``: an int is the
+    policy grid size (64/16/4); a :class:`GridSpec` must equal the checkpoint's voxel grid.
+    Any mismatch raises :class:`CheckpointError` naming both sides.
+    """
+    from stereonav.policy.factory import build_model, make_config
+
+    payload = read_checkpoint(path)
+    method, cfg_dict = payload["method"], payload["config"]
+    if expected_method is not None and method != expected_method:
+        raise CheckpointError(f"{path} is a {method!r} checkpoint, expected {expected_method!r}")
+    if expected_grid is not None:
+        if isinstance(expected_grid, GridSpec):
+            saved = GridSpec.from_dict(cfg_dict.get("grid", {}))
+            if saved != expected_grid:
+                raise CheckpointError(f"{path} was trained on grid {saved}, expected {expected_grid}")
+        elif int(cfg_dict.get("policy_grid", -1)) != int(expected_grid):
+            raise CheckpointError(
+                f"{path} has a {cfg_dict.get('policy_grid')}³ policy grid, expected {int(expected_grid)}³"
+            )
+    try:
+        config = make_config(method, cfg_dict)
+        model = build_model(method, config, pretrained=False)
+    except (TypeError, ValueError, KeyError) as exc:
+        raise CheckpointError(f"{path}: cannot rebuild the {method!r} model from its config: {exc}") from exc
+    try:
+        model.load_state_dict(payload["state_dict"])
+    except RuntimeError as exc:
+        raise CheckpointError(f"{path}: weights do not fit the {method!r} model: {str(exc).splitlines()[0]}") from exc
+    model.eval()
+    return model, config, payload.get("extra", {})

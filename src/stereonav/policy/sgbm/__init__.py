@@ -1,0 +1,1 @@
+"""SGBM baseline: OpenCV StereoSGBM → depth → voxels → the SNN obstacle encoder → the policy."""

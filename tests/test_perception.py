@@ -1,0 +1,172 @@
+"""Perception networks: shapes, hand-computed cost-volume levels and losses, layouts, adapters."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from stereonav.geometry import CameraSpec, GridSpec
+from stereonav.perception.blocks import images_to_tensor
+from stereonav.perception.losses import max_pool_grid, multilevel_iou_loss, soft_iou, soft_iou_loss
+from stereonav.perception.msnet3d.configuration import MSNet3DConfig
+from stereonav.perception.msnet3d.modeling import MSNet3D, groupwise_correlation_volume, soft_argmin
+from stereonav.perception.stereovoxelnet.configuration import StereoVoxelNetConfig, disparity_levels
+from stereonav.perception.stereovoxelnet.modeling import StereoVoxelNet
+
+TINY = CameraSpec(64, 36)
+
+
+def test_disparity_levels_match_hand_computation_at_336x188():
+    # fx = 168 px, B = 0.12 m -> f·B = 20.16; planes z = 0.1, 0.5, ..., 6.1 m; z = 0.1 gives 201.6 px > 192
+    # (dropped); z = 0.5 -> 40.32/4 = 10.08 -> 10; 0.9 -> 5.6 -> 6; 1.3 -> 3.88 -> 4; 1.7 -> 2.96 -> 3;
+    # 2.1..3.3 -> 2.4..1.53 -> 2; 3.7..6.1 -> 1.36..0.83 -> 1; plus level 0.
+    assert disparity_levels(CameraSpec(336, 188), GridSpec()) == [0, 1, 2, 3, 4, 6, 10]
+    # every voxel (plane_step=1) gives more levels, all below the 1/4-scale width
+    dense = disparity_levels(CameraSpec(336, 188), GridSpec(), plane_step=1)
+    assert len(dense) > 7 and max(dense) < 84
+
+
+def test_soft_iou_against_hand_computed_case():
+    pred = torch.tensor([0.5, 1.0, 0.0, 0.2])
+    target = torch.tensor([1.0, 1.0, 0.0, 0.0])
+    # intersection 0.5 + 1 = 1.5; union (0.5+1-0.5) + (1+1-1) + 0 + 0.2 = 2.2; IoU = 2.5 / 3.2
+    assert soft_iou(pred, target).item() == pytest.approx(2.5 / 3.2)
+    assert soft_iou_loss(pred, target).item() == pytest.approx(1 - 2.5 / 3.2)
+    assert soft_iou_loss(target, target).item() == pytest.approx(0.0)
+    with pytest.raises(ValueError, match="does not match"):
+        soft_iou(pred, target[:3])
+
+
+def test_multilevel_loss_uses_max_pooled_targets():
+    gt = torch.zeros(1, 4, 4, 4)
+    gt[0, 3, 0, 1] = 1
+    pooled = max_pool_grid(gt, 2)
+    expected = torch.zeros(1, 2, 2, 2)
+    expected[0, 1, 0, 0] = 1
+    assert torch.equal(pooled, expected)
+    preds = {2: expected.clone(), 4: gt.clone()}  # perfect at both levels
+    loss, logs = multilevel_iou_loss(preds, gt)
+    assert loss.item() == pytest.approx(0.0) and logs == {"iou_2": 1.0, "iou_4": 1.0}
+    # an empty prediction: per level IoU = 1 / (1 + 1) (one occupied voxel, smoothing 1)
+    loss, _ = multilevel_iou_loss({2: torch.zeros(1, 2, 2, 2), 4: torch.zeros(1, 4, 4, 4)}, gt)
+    assert loss.item() == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize("grid,sizes", [(64, [8, 16, 32, 64]), (16, [8, 16]), (4, [4])])
+def test_stereovoxelnet_shapes_for_each_grid(grid, sizes):
+    net = StereoVoxelNet(StereoVoxelNetConfig(camera=TINY, output_grid=grid)).eval()
+    x = torch.randn(2, 3, 36, 64)
+    with torch.no_grad():
+        out = net(x, x)
+    assert list(out) == sizes
+    for s, p in out.items():
+        assert p.shape == (2, s, s, s) and float(p.min()) >= 0 and float(p.max()) <= 1
+
+
+def test_stereovoxelnet_works_at_both_paper_resolutions_with_the_same_fc():
+    fcs = []
+    for w, h in ((336, 188), (672, 376)):
+        net = StereoVoxelNet(StereoVoxelNetConfig(camera=CameraSpec(w, h), output_grid=4)).eval()
+        x = torch.randn(1, 3, h, w)
+        with torch.no_grad():
+            assert net(x, x)[4].shape == (1, 4, 4, 4)
+        fcs.append(net.encoder.fc[0].in_features)
+    assert fcs == [256 * 3 * 7] * 2
+
+
+def test_batched_cost_volume_equals_the_per_level_reference():
+    net = StereoVoxelNet(StereoVoxelNetConfig(camera=TINY)).eval()
+    torch.manual_seed(0)
+    for m in net.cost_volume.modules():  # non-trivial BN statistics
+        if isinstance(m, (torch.nn.BatchNorm2d, torch.nn.BatchNorm3d)):
+            m.running_mean.uniform_(-0.5, 0.5)
+            m.running_var.uniform_(0.5, 2.0)
+    fl, fr = torch.randn(2, 32, 9, 16), torch.randn(2, 32, 9, 16)
+    with torch.no_grad():
+        fast = net.cost_volume(fl, fr)
+        ref = net.cost_volume.forward_reference(fl, fr)
+    assert fast.shape == (2, len(net.config.levels), 9, 16)
+    torch.testing.assert_close(fast, ref, atol=1e-5, rtol=1e-5)
+
+
+def test_images_to_tensor_accepts_uint8_nhwc_and_float_nchw():
+    u8 = torch.randint(0, 256, (2, 36, 64, 3), dtype=torch.uint8)
+    a = images_to_tensor(u8)
+    b = images_to_tensor(u8.permute(0, 3, 1, 2).float() / 255)
+    assert a.shape == (2, 3, 36, 64)
+    torch.testing.assert_close(a, b)
+    with pytest.raises(ValueError, match="4 dims"):
+        images_to_tensor(u8[0])
+    with pytest.raises(ValueError, match="3 colour channels"):
+        images_to_tensor(torch.zeros(2, 4, 36, 64))
+
+
+def test_groupwise_correlation_and_soft_argmin_hand_cases():
+    left = torch.arange(8.0).view(1, 4, 1, 2)  # channels 0..3, width 2
+    right = torch.ones(1, 4, 1, 2)
+    vol = groupwise_correlation_volume(left, right, levels=2, groups=2)  # (1, 2, 2, 1, 2)
+    # group 0 = channels 0,1: at x=0 values (0, 2) -> mean 1; at x=1 (1, 3) -> 2
+    assert vol[0, 0, 0, 0].tolist() == [1.0, 2.0]
+    assert vol[0, 0, 1, 0].tolist() == [0.0, 2.0]  # disparity 1 is undefined at x = 0
+    cost = torch.tensor([0.0, 0.0, 100.0]).view(1, 3, 1, 1)
+    assert soft_argmin(cost).item() == pytest.approx(2.0)
+
+
+def test_msnet3d_shapes_train_and_eval():
+    net = MSNet3D(MSNet3DConfig(camera=TINY))
+    assert net.max_disparity == 32  # 192 · 64/672 = 18.3 -> next multiple of 16
+    x = torch.randn(2, 3, 36, 64)
+    outs = net(x, x)
+    assert len(outs) == 4 and all(o.shape == (2, 36, 64) for o in outs)
+    net.eval()
+    with torch.no_grad():
+        d = net(x, x)
+    assert d.shape == (2, 36, 64) and float(d.min()) >= 0 and float(d.max()) <= 31
+    with pytest.raises(ValueError, match="multiple of 16"):
+        MSNet3DConfig(max_disparity=20)
+
+
+def test_mono_depth_unet_range():
+    from stereonav.perception.monodepth.modeling import MonoDepthNet, log_depth_l1
+
+    net = MonoDepthNet(0.1, 10.0).eval()
+    with torch.no_grad():
+        d = net(torch.randn(2, 3, 36, 64))
+    assert d.shape == (2, 36, 64) and float(d.min()) >= 0.1 - 1e-6 and float(d.max()) <= 10.0 + 1e-4
+    gt = torch.full((2, 36, 64), 2.0)
+    assert log_depth_l1(gt.clone(), gt, zfar=20.0, max_depth=10.0).item() == pytest.approx(0.0)
+    far = torch.full((2, 36, 64), 20.0)  # at the far plane: no valid pixel -> zero loss
+    assert log_depth_l1(d, far, zfar=20.0, max_depth=10.0).item() == 0.0
+
+
+def test_depth_anything_adapter_on_a_tiny_random_config():
+    pytest.importorskip("transformers")
+    from stereonav.perception.monodepth.depth_anything import DepthAnythingAdapter, tiny_depth_anything_config
+
+    adapter = DepthAnythingAdapter.from_config(tiny_depth_anything_config(), input_width=56)
+    with torch.no_grad():
+        adapter.shift.fill_(0.5)  # inverse depth 0.5 + … -> depths inside the clip range
+    depth = adapter(torch.randn(2, 3, 36, 64))
+    assert depth.shape == (2, 36, 64) and torch.isfinite(depth).all()
+    depth.mean().backward()
+    assert adapter.shift.grad is not None and adapter.shift.grad.abs() > 0  # the affine head learns
+    assert all(p.grad is None for p in adapter.model.parameters())  # the backbone is frozen
+
+
+def test_resnet_loads_a_local_state_dict_and_reports_a_bad_one(tmp_path):
+    from torchvision.models import resnet18
+
+    from stereonav.errors import CheckpointError
+    from stereonav.perception.resnet import ResNetEncoder
+
+    ref = resnet18(weights=None)
+    torch.save(ref.state_dict(), tmp_path / "r18.pth")
+    enc = ResNetEncoder(3, 256, str(tmp_path / "r18.pth"))
+    torch.testing.assert_close(enc.net.layer1[0].conv1.weight, ref.layer1[0].conv1.weight)
+    depth_enc = ResNetEncoder(1, 256, str(tmp_path / "r18.pth"))  # RGB filters summed
+    torch.testing.assert_close(depth_enc.net.conv1.weight, ref.conv1.weight.sum(1, keepdim=True))
+    torch.save({"nope": torch.zeros(1)}, tmp_path / "bad.pth")
+    with pytest.raises(CheckpointError, match="not a torchvision ResNet-18"):
+        ResNetEncoder(3, 256, str(tmp_path / "bad.pth"))
+    with pytest.raises(CheckpointError, match="not found"):
+        ResNetEncoder(3, 256, str(tmp_path / "missing.pth"))
