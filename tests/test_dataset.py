@@ -12,7 +12,7 @@ import torch
 
 from stereonav import constants as K
 from stereonav.datasets import schema as S
-from stereonav.datasets.reader import DatasetReader, EpisodeReader, episode_files, scan_episodes
+from stereonav.datasets.reader import DatasetReader, EpisodeReader, episode_files
 from stereonav.datasets.synthetic import synthetic_frame, write_synthetic_dataset
 from stereonav.datasets.torch_dataset import DemoDataset
 from stereonav.datasets.validate import dataset_info, validate_dataset

@@ -311,6 +311,6 @@ def test_clearance_and_footprint_by_hand():
     assert clearance(occ, (0.3, 0.52)) == pytest.approx(0.2)  # straight left of the square
     assert clearance(occ, (0.3, 0.3)) == pytest.approx(math.hypot(0.2, 0.2))  # towards its corner
     assert clearance(occ, (0.1, 0.9), search_radius=0.5) == pytest.approx(0.1)  # the map border
-    assert footprint_collides(occ, (0.3, 0.52), 0.2)  # touching counts
+    assert footprint_collides(occ, (0.3, 0.52), 0.2 + 1e-12)  # touching (to rounding) counts
     assert not footprint_collides(occ, (0.3, 0.52), 0.19)
     assert footprint_collides(occ, (-0.5, 0.5), 0.1)  # outside the map

@@ -272,12 +272,11 @@ def resolve_scenes(names: list[str], allow_novel: bool = False) -> list[str]:
 
 def prepare_output(out: Path, config: CollectConfig, resume: bool) -> tuple[set[str], int]:
     """Create or check ``out``; returns (keys already written, temporary files removed)."""
-    from stereonav.datasets.reader import read_episode_info, read_meta, temporary_files
+    from stereonav.datasets.reader import episode_files, read_episode_info, read_meta, temporary_files
     from stereonav.datasets.writer import make_meta, write_meta
     from stereonav.geometry.camera import CameraSpec
     from stereonav.geometry.grid import GridSpec
     from stereonav.geometry.robot import RobotSpec
-    from stereonav.datasets.reader import episode_files
 
     out = Path(out)
     meta_path = out / S.META_FILE
@@ -296,7 +295,10 @@ def prepare_output(out: Path, config: CollectConfig, resume: bool) -> tuple[set[
             tmp.unlink(missing_ok=True)
             removed += 1
         for path in episode_files(out):
-            existing.add(read_episode_info(path).key)
+            try:
+                existing.add(read_episode_info(path).key)
+            except DatasetError as exc:
+                raise DatasetError(f"{exc}; delete that file and run --resume again to collect the episode anew") from exc
         scenes = list(meta["scenes"]) + [s for s in config.scenes if s not in meta["scenes"]]
         meta["scenes"] = scenes
         meta["config"] = dict(config.to_dict(), scenes=scenes,
