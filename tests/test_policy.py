@@ -58,7 +58,8 @@ def test_policy_module_shapes_and_signed_turn_rate():
 @pytest.mark.parametrize("method", LEARNED_METHODS)
 def test_every_method_trains_each_stage_and_predicts(method):
     torch.manual_seed(0)
-    model = build_model(method, camera=TINY, **({"policy_grid": 16} if method == "snn" else {}))
+    small = {"snn": {"policy_grid": 16}, "stereo-depth": {"max_disparity": 16}}.get(method, {})
+    model = build_model(method, camera=TINY, **small)
     batch = make_batch()
     for stage in model.config.stages:
         model.set_stage(stage).train()
@@ -76,10 +77,10 @@ def test_every_method_trains_each_stage_and_predicts(method):
 
 def test_snn_joint_policy_loss_reaches_the_perception_weights():
     torch.manual_seed(0)
-    model = build_model("snn", camera=TINY, policy_grid=16, stage="joint").train()
+    model = build_model("snn", camera=TINY, policy_grid=4, stage="joint").train()
     batch = make_batch()
     preds = model.predict_voxels(batch)
-    loss_o, _ = model.policy_loss(batch, model.obstacle_encoder(preds[16]))  # policy loss only
+    loss_o, _ = model.policy_loss(batch, model.obstacle_encoder(preds[4]))  # policy loss only
     loss_o.backward()
     first = model.perception.feature_extraction.stem[0].conv[0].weight.grad
     assert first is not None and first.abs().sum() > 0

@@ -55,8 +55,9 @@ class SNNModel(NavModel):
             h_o = self.obstacle_encoder(self.voxels(batch, self.config.policy_grid))
             loss, logs = self.policy_loss(batch, h_o)
         else:
+            voxels = self.voxels(batch)  # checked before the (expensive) perception runs
             preds = self.predict_voxels(batch)
-            loss_p, logs = multilevel_iou_loss(preds, self.voxels(batch), self._level_weights())
+            loss_p, logs = multilevel_iou_loss(preds, voxels, self._level_weights())
             logs["loss_perception"] = float(loss_p.detach())
             loss = loss_p
             if stage == "joint":
