@@ -20,6 +20,15 @@ from stereonav.train import plan_stages
 from stereonav.train.stages import Stage
 from stereonav.train.trainer import STATE_FORMAT, fit, load_train_state
 
+@pytest.fixture(autouse=True)
+def _one_thread():
+    """One intra-op thread: on the shared 2-core machine two OpenMP threads stall each other (5-10× slower)."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
 # ------------------------------------------------------------------ stand-ins
 
 
@@ -185,6 +194,27 @@ def test_resume_continues_exactly(tmp_path, kill_after):
     assert [json.loads(x)["train_loss"] for x in lines] == [r["train_loss"] for r in full["history"]]
 
 
+class _Recording(Dataset):
+    def __init__(self, inner):
+        self.inner, self.seen = inner, []
+
+    def __len__(self):
+        return len(self.inner)
+
+    def __getitem__(self, i):
+        self.seen.append(int(i))
+        return self.inner[i]
+
+
+def test_frame_stride_rotates_so_stride_epochs_see_every_frame_once(tmp_path):
+    train, val = _Recording(ToyData(25, seed=1)), ToyData(8, seed=2)
+    cfg = TrainConfig(batch_size=4, frame_stride=3, progress=False)
+    torch.manual_seed(0)
+    summary = fit(ToyModel(), toy_stages((3, 0, 0)), lambda stage: (train, val), cfg, tmp_path)
+    assert sorted(train.seen) == list(range(25))
+    assert [r["train_samples"] for r in summary["history"]] == [9, 8, 8]
+
+
 def test_refuses_to_overwrite_a_run_and_checks_the_plan(tmp_path):
     run_toy(tmp_path, stop_after=1)
     with pytest.raises(CheckpointError, match="--resume"):
@@ -202,7 +232,7 @@ def test_training_state_is_loaded_weights_only(tmp_path):
     bad = tmp_path / "checkpoints" / "last.pt"
     bad.parent.mkdir(parents=True)
     with bad.open("wb") as f:
-        pickle.dump({"format": STATE_FORMAT, "x": _Evil()}, f)
+        pickle.dump({"format": STATE_FORMAT, "x": _Evil()}, f, protocol=2)
     with pytest.raises(CheckpointError, match="cannot read"):
         load_train_state(bad)
     torch.save({"format": "something-else"}, bad)

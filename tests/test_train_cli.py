@@ -22,13 +22,24 @@ def _models_available() -> str | None:
 pytestmark = pytest.mark.skipif(_models_available() is not None, reason=str(_models_available()))
 
 
+@pytest.fixture(autouse=True)
+def _one_thread():
+    """One intra-op thread: on the shared 2-core machine two OpenMP threads stall each other (5-10× slower)."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
 @pytest.fixture(scope="module")
 def data(tmp_path_factory) -> Path:
     from stereonav.datasets.synthetic import write_synthetic_dataset
     from stereonav.geometry.camera import CameraSpec
 
-    # 2 scenes × 3 episodes × 4-5 frames at the smoke preset's 96×54; the split puts some in val.
-    return write_synthetic_dataset(tmp_path_factory.mktemp("data"), episodes_per_scene=3, frames=4,
+    # 2 scenes × 3 episodes × 3-4 frames at the smoke preset's 96×54; the split puts some in val.
+    return write_synthetic_dataset(tmp_path_factory.mktemp("data"), episodes_per_scene=3, frames=3,
                                    camera=CameraSpec(96, 54))
 
 
@@ -41,41 +52,70 @@ def _metrics(out: Path) -> list[dict]:
     return [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
 
 
-def test_snn_three_stages_resume_exactly_and_load_for_eval(data, tmp_path, capsys):
+def test_snn_runs_the_three_stages_and_saves_a_model_for_eval(data, tmp_path):
     from stereonav.policy.checkpoint import load_checkpoint
 
-    full = tmp_path / "full"
-    assert _train(data, full, "snn") == 0
-    lines = _metrics(full)
+    out = tmp_path / "snn"
+    assert _train(data, out, "snn") == 0
+    lines = _metrics(out)
     assert [r["stage"] for r in lines] == ["perception", "policy", "joint"]
-    assert any(k.startswith("iou_") for k in lines[0]["val"]) and lines[0]["val_loss"] is not None
-    assert any("mse" in k for k in lines[1]["val"])
-    config = json.loads((full / "config.json").read_text())
+    assert {"iou_8", "iou_64"} <= set(lines[0]["val"]) and lines[0]["val_loss"] is not None
+    assert any("mse" in k for k in lines[1]["val"]) and {"iou_64"} <= set(lines[2]["val"])
+    config = json.loads((out / "config.json").read_text())
     assert config["method"] == "snn" and config["preset"]["name"] == "smoke"
     assert [s["name"] for s in config["stages"]] == ["perception", "policy", "joint"]
-    for rel in ("model.pt", "checkpoints/best.pt", "checkpoints/last.pt", "curves.png"):
-        assert (full / rel).is_file(), rel
-    loaded = load_checkpoint(full / "model.pt", expected_method="snn")
-    assert loaded is not None
+    for rel in ("model.pt", "checkpoints/best.pt", "checkpoints/last.pt", "checkpoints/stage-perception.pt",
+                "curves.png"):
+        assert (out / rel).is_file(), rel
+    model, model_config, extra = load_checkpoint(out / "model.pt", expected_method="snn", expected_grid=64)
+    assert extra["run"]["method"] == "snn" and not model.training
 
-    # killed after the first stage, then resumed: the same curve
-    part = tmp_path / "part"
-    assert _train(data, part, "snn", "--stop-after", "1") == 0
-    assert not (part / "model.pt").exists()
-    assert _train(data, part, "snn", "--resume") == 0
-    assert [(r["train_loss"], r["val_loss"]) for r in _metrics(part)] == [(r["train_loss"], r["val_loss"]) for r in lines]
 
-    # resuming with other flags is refused with one clean line
+def test_resume_through_the_cli_continues_exactly(data, tmp_path, capsys):
+    """gt-grid (cheap): the real dataset loader and model, killed after 2 of 4 epochs, then resumed."""
+    full, part = tmp_path / "full", tmp_path / "part"
+    assert _train(data, full, "gt-grid", "--epochs", "policy=4") == 0
+    assert _train(data, part, "gt-grid", "--epochs", "policy=4", "--stop-after", "2") == 0
+    assert not (part / "model.pt").exists() and len(_metrics(part)) == 2
+    assert _train(data, part, "gt-grid", "--epochs", "policy=4", "--resume") == 0
+    assert [(r["train_loss"], r["val_loss"]) for r in _metrics(part)] == [
+        (r["train_loss"], r["val_loss"]) for r in _metrics(full)]
+
     capsys.readouterr()
-    assert _train(data, part, "snn", "--resume", "--no-modular") == 2
+    assert _train(data, part, "gt-grid", "--epochs", "policy=5", "--resume") == 2
     assert "different configuration" in capsys.readouterr().err
-    assert _train(data, full, "snn") == 2  # never overwrite a run without --resume
+    assert _train(data, full, "gt-grid", "--epochs", "policy=4") == 2  # never overwrite without --resume
+    assert "--resume" in capsys.readouterr().err
 
 
 def test_gt_grid_ablation_at_16(data, tmp_path):
+    from stereonav.policy.checkpoint import load_checkpoint
+
     out = tmp_path / "gt16"
-    assert _train(data, out, "gt-grid", "--grid", "16", "--epochs", "policy=2") == 0
-    lines = _metrics(out)
-    assert [(r["stage"], r["epoch"]) for r in lines] == [("policy", 1), ("policy", 2)]
+    assert _train(data, out, "gt-grid", "--grid", "16") == 0
+    assert [(r["stage"], r["epoch"]) for r in _metrics(out)] == [("policy", 1)]
     config = json.loads((out / "config.json").read_text())
     assert config["grid"] == 16 and config["stages"][0]["grid_n"] == 16
+    load_checkpoint(out / "model.pt", expected_method="gt-grid", expected_grid=16)
+
+
+def test_torchrun_two_cpu_processes_on_gloo(data, tmp_path):
+    """The real command under torchrun: two gloo processes, one run directory written by rank 0."""
+    import os
+    import subprocess
+    import sys
+
+    out = tmp_path / "ddp"
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node", "2",
+           "-m", "stereonav.cli.main", "train", "--method", "gt-grid", "--data", str(data), "--preset", "smoke",
+           "--out", str(out), "--epochs", "policy=2", "--device", "cpu", "--no-progress"]
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    config = json.loads((out / "config.json").read_text())
+    assert config["world_size"] == 2
+    assert [r["epoch"] for r in _metrics(out)] == [1, 2]
+    assert proc.stdout.count("finished") == 1  # only rank 0 reports
+    from stereonav.policy.checkpoint import load_checkpoint
+
+    load_checkpoint(out / "model.pt", expected_method="gt-grid")

@@ -50,36 +50,51 @@ def random_batch(keys, batch_size: int, width: int, height: int, grid_n: int = 6
     return out
 
 
-def measure_stage(method: str, stage: str, batch_size: int, amp: bool, steps: int, warmup: int = 1) -> dict:
-    """Median samples/s of ``steps`` optimiser steps (after ``warmup``) of one stage."""
+def _setup(method: str, stage: str, batch_size: int, amp: bool):
     import torch
 
     from stereonav.configs import TrainConfig, get_preset
     from stereonav.geometry.camera import CameraSpec
     from stereonav.geometry.grid import GridSpec
     from stereonav.train.run import build_training_model
-    from stereonav.train.stages import stage_keys
-    from stereonav.train.trainer import make_optimizer, set_model_stage, train_step
+    from stereonav.train.trainer import make_optimizer, set_model_stage
 
-    torch.manual_seed(0)
-    camera = CameraSpec(*RESOLUTION)
-    model = build_training_model(method, get_preset("cpu"), camera, GridSpec(), 64)
+    torch.manual_seed(0)  # the same initial weights for fp32 and bf16
+    model = build_training_model(method, get_preset("cpu"), CameraSpec(*RESOLUTION), GridSpec(), 64)
     set_model_stage(model, stage)
     model.train()
     cfg = TrainConfig(amp=amp, batch_size=batch_size, progress=False)
-    optimizer = make_optimizer(model, cfg)
-    batch = random_batch(stage_keys(method, stage, model), batch_size, *RESOLUTION)
+    return model, cfg, make_optimizer(model, cfg)
+
+
+def measure_case(method: str, stage: str, batch_size: int, steps: int, warmup: int = 1) -> dict:
+    """Median samples/s of ``steps`` optimiser steps in fp32 and in bf16, after ``warmup`` steps.
+
+    The two precisions alternate step by step (fp32, bf16, fp32, ...), so that a load change on a
+    shared machine hits both alike; the losses of both are returned to show bf16 tracks fp32.
+    """
+    import torch
+
+    from stereonav.train.stages import stage_keys
+    from stereonav.train.trainer import train_step
+
+    runs = {amp: _setup(method, stage, batch_size, amp) for amp in (False, True)}
+    batch = random_batch(stage_keys(method, stage, runs[False][0]), batch_size, *RESOLUTION)
     device = torch.device("cpu")
-    times, losses = [], []
+    times: dict[bool, list[float]] = {False: [], True: []}
+    losses: dict[bool, list[float]] = {False: [], True: []}
     for i in range(warmup + steps):
-        t0 = time.perf_counter()
-        loss, _ = train_step(model, batch, optimizer, cfg, device)
-        if i >= warmup:
-            times.append(time.perf_counter() - t0)
-            losses.append(loss)
-    step_s = statistics.median(times)
-    return {"method": method, "stage": stage, "batch_size": batch_size, "amp": amp, "steps": steps,
-            "step_s": step_s, "samples_per_s": batch_size / step_s, "last_loss": losses[-1]}
+        for amp, (model, cfg, optimizer) in runs.items():
+            t0 = time.perf_counter()
+            loss, _ = train_step(model, batch, optimizer, cfg, device)
+            if i >= warmup:
+                times[amp].append(time.perf_counter() - t0)
+            losses[amp].append(loss)
+    fp32, bf16 = statistics.median(times[False]), statistics.median(times[True])
+    return {"method": method, "stage": stage, "batch_size": batch_size,
+            "fp32_samples_per_s": batch_size / fp32, "bf16_samples_per_s": batch_size / bf16,
+            "speedup": fp32 / bf16, "fp32_step_s": fp32, "bf16_step_s": bf16,
+            "fp32_losses": losses[False], "bf16_losses": losses[True]}
 
 
 def run(quick: bool = False, cases=None) -> dict:
@@ -87,26 +102,21 @@ def run(quick: bool = False, cases=None) -> dict:
     import torch
 
     cases = cases or (DEFAULT_CASES if quick else DEFAULT_CASES + EXTRA_CASES)
-    steps = 2 if quick else 4
+    steps = 2 if quick else 5
     rows = []
     for method, stage, bs in cases:
         try:
-            fp32 = measure_stage(method, stage, bs, amp=False, steps=steps)
-            bf16 = measure_stage(method, stage, bs, amp=True, steps=steps)
+            rows.append(measure_case(method, stage, bs, steps))
         except (ImportError, ValueError, NotImplementedError) as exc:  # a model not built in this checkout
             rows.append({"method": method, "stage": stage, "batch_size": bs, "error": f"{type(exc).__name__}: {exc}"})
-            continue
-        rows.append({"method": method, "stage": stage, "batch_size": bs,
-                     "fp32_samples_per_s": fp32["samples_per_s"], "bf16_samples_per_s": bf16["samples_per_s"],
-                     "speedup": bf16["samples_per_s"] / fp32["samples_per_s"],
-                     "fp32_step_s": fp32["step_s"], "bf16_step_s": bf16["step_s"]})
     return {"resolution": list(RESOLUTION), "steps_per_case": steps, "threads": torch.get_num_threads(),
             "cases": rows}
 
 
 def format_table(r: dict) -> str:
     w, h = r["resolution"]
-    lines = [f"training step at {w}×{h}, median of {r['steps_per_case']} steps, {r['threads']} threads",
+    lines = [f"training step at {w}×{h} (random tensors), median of {r['steps_per_case']} steps, fp32 and bf16 "
+             f"alternating, {r['threads']} threads",
              "", "| method | stage | batch | fp32 samples/s | bf16 samples/s | bf16 speed-up |", "|---|---|---|---|---|---|"]
     for c in r["cases"]:
         if "error" in c:

@@ -45,9 +45,13 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--epochs", type=_stage_epochs, action="append", default=[], metavar="STAGE=N",
                    help="override a stage's epoch count (perception, policy, joint, depth); repeatable")
     p.add_argument("--batch-size", type=int, default=None, help="global batch size (default: the preset's)")
+    p.add_argument("--frame-stride", type=int, default=None, metavar="K",
+                   help="train on every K-th frame, rotating each epoch (default: the preset's)")
     p.add_argument("--amp", action=argparse.BooleanOptionalAction, default=None,
                    help="bf16 autocast (default: the preset's choice)")
     p.add_argument("--seed", type=int, default=None, help="seed (default: the preset's)")
+    p.add_argument("--threads", type=int, default=None,
+                   help="torch intra-op threads (default: one per core; 1 is faster on a busy shared machine)")
     p.add_argument("--num-workers", type=int, default=None, help="DataLoader workers (default: the preset's)")
     p.add_argument("--model-option", type=_key_value, action="append", default=[], metavar="KEY=VALUE",
                    help="a field of the method's model config (e.g. resnet_weights=/path/r18.pth); repeatable")
@@ -70,7 +74,8 @@ def resolve_preset(args: argparse.Namespace):
             raise SystemExit(f"stereonav train: --epochs: unknown stage {stage!r} (choose {', '.join(fields)})")
         train[fields[stage]] = n
     for arg, name in (("batch_size", "batch_size"), ("amp", "amp"), ("seed", "seed"),
-                      ("num_workers", "num_workers")):
+                      ("num_workers", "num_workers"), ("threads", "num_threads"),
+                      ("frame_stride", "frame_stride")):
         if getattr(args, arg) is not None:
             train[name] = getattr(args, arg)
     if not args.progress:

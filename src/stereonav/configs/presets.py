@@ -55,7 +55,8 @@ class TrainConfig:
     depth_epochs: int = 150
     """Depth baselines, stage 1: the depth network on ground-truth depth / disparity."""
     batch_size: int = 16
-    """Global batch size (split evenly across DistributedDataParallel processes)."""
+    """Global batch size (split evenly across DistributedDataParallel processes). The paper does not
+    give one; a batch of 8 SNN samples at 336×188 takes ~8 GB of RAM in training."""
     lr: float = 1e-3
     """Adam learning rate (paper §V)."""
     weight_decay: float = 0.0
@@ -70,7 +71,13 @@ class TrainConfig:
     seed: int = 0
     """Seeds model initialisation, shuffling and every RNG; a resumed run continues the same stream."""
     amp: bool = False
-    """bf16 autocast (CPU: AMX-BF16 / AVX-512; CUDA: bf16). Off by default until measured for a model."""
+    """bf16 autocast of the forward pass (CPU: AMX-BF16 / AVX-512; CUDA: bf16); the loss, gradients
+    and Adam stay fp32. On by default in the ``cpu`` preset, where it was measured faster with the
+    same loss curve (docs/training.md); off elsewhere (not measured on a GPU here)."""
+    num_threads: int | None = None
+    """torch intra-op threads (``None`` = torch's default, one per core). On a machine shared with
+    other jobs, 1 is often several times faster than 2: OpenMP threads that wait on a busy core
+    spin and stall every convolution."""
     num_workers: int = 0
     """DataLoader worker processes (0 = load in the training process; 2 cores are busy computing)."""
     progress: bool = True
@@ -126,19 +133,23 @@ def _smoke() -> Preset:
 
 
 def _cpu() -> Preset:
+    # Sized from measurements on the 2-core machine (docs/training.md): the SNN perception step
+    # trains ~2.5 samples/s in bf16 at 336×188, so an epoch is ~1000 samples (every 10th frame of
+    # ~10k, rotating) ≈ 7 min; the SNN recipe is then ≈ 1.5 h.
     return Preset(
         name="cpu",
         description="the default: the whole reproduction on 2 CPU cores in a few hours, 336×188, "
         "fewer demonstrations and epochs than the paper",
-        data=DataConfig(resolution=(336, 188), episodes_per_scene=8, max_steps=500),
+        data=DataConfig(resolution=(336, 188), episodes_per_scene=40, max_steps=500),
         train=TrainConfig(
-            perception_epochs=6,
-            policy_epochs=30,
+            perception_epochs=5,
+            policy_epochs=20,
             joint_epochs=4,
-            depth_epochs=6,
-            batch_size=16,
-            frame_stride=3,
-            val_frame_stride=6,
+            depth_epochs=5,
+            batch_size=8,
+            frame_stride=10,
+            val_frame_stride=20,
+            amp=True,
         ),
         eval=EvalConfig(episodes_per_scene=10, max_steps=500),
     )

@@ -104,6 +104,7 @@ def evaluate(
     resolution: tuple[int, int] = (336, 188),
     progress: bool = True,
     end_on_collision: bool = True,
+    max_steps: int = 500,
 ) -> list[dict]:
     """Evaluate and return all records (old and new) of ``out_dir/episodes.jsonl``."""
     from tqdm import tqdm
@@ -143,6 +144,7 @@ def evaluate(
                         with_voxels=K.VOXELS in needs,
                         grid_n=getattr(agent, "grid_n", 64),
                         end_on_collision=end_on_collision,
+                        max_steps=max_steps,
                         world=world,
                     )
                 rec = run_episode(envs[scene], agent, ep)

@@ -3,7 +3,8 @@
 The 2-D feature extractor follows MobileStereoNet (Shamsafar et al., WACV 2022), which
 StereoVoxelNet reuses: MobileNetV2 inverted residuals down to 1/2 resolution, MobileNetV1
 (depthwise-separable) residual stages down to 1/4, and the concatenation of the last three
-stages (32 + 64 + 64 = 160 channels at 1/4 resolution). Written from the paper and the
+stages at 1/4 resolution (64 + 128 + 128 = 320 channels in MobileStereoNet; StereoVoxelNet
+halves them to 32 + 64 + 64 = 160). Written from the papers and the
 architecture facts of the public code; the layout of the layers is the same so the cost
 (parameters, MACs) is comparable to the authors' numbers.
 """
@@ -14,8 +15,11 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-FEATURE_CHANNELS = 160
-"""Channels of :class:`MobileFeatureExtractor`'s output (l2 ‖ l3 ‖ l4 = 32 + 64 + 64)."""
+SVN_WIDTHS = (32, 64, 64)
+"""StereoVoxelNet's halved extractor: l2 ‖ l3 ‖ l4 = 32 + 64 + 64 = 160 channels."""
+MSNET_WIDTHS = (64, 128, 128)
+"""MobileStereoNet's original extractor: 64 + 128 + 128 = 320 channels."""
+FEATURE_CHANNELS = sum(SVN_WIDTHS)
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
@@ -115,12 +119,14 @@ class MobileV2Residual3D(nn.Module):
 
 
 class MobileFeatureExtractor(nn.Module):
-    """MobileStereoNet's shared 2-D feature extractor: (B, 3, H, W) → (B, 160, ⌈H/4⌉, ⌈W/4⌉).
+    """MobileStereoNet's shared 2-D feature extractor: (B, 3, H, W) → (B, ΣC, ⌈H/4⌉, ⌈W/4⌉).
 
+    ``widths`` are the channels of stages 2–4 (their concatenation is the output):
+    :data:`SVN_WIDTHS` (160 channels, StereoVoxelNet) or :data:`MSNET_WIDTHS` (320, MobileStereoNet).
     ``relu_after_stem`` adds the ReLUs between the three stem blocks (StereoVoxelNet's variant).
     """
 
-    def __init__(self, relu_after_stem: bool = False, expansion: float = 3.0):
+    def __init__(self, relu_after_stem: bool = False, expansion: float = 3.0, widths=SVN_WIDTHS):
         super().__init__()
         stem: list[nn.Module] = []
         for cin, stride in ((3, 2), (32, 1), (32, 1)):
@@ -130,9 +136,11 @@ class MobileFeatureExtractor(nn.Module):
         self.stem = nn.Sequential(*stem)
         self._inplanes = 32
         self.layer1 = self._make_stage(32, blocks=3, stride=1, pad=1, dilation=1)
-        self.layer2 = self._make_stage(32, blocks=16, stride=2, pad=1, dilation=1)
-        self.layer3 = self._make_stage(64, blocks=3, stride=1, pad=1, dilation=1)
-        self.layer4 = self._make_stage(64, blocks=3, stride=1, pad=1, dilation=2)
+        w2, w3, w4 = widths
+        self.out_channels = w2 + w3 + w4
+        self.layer2 = self._make_stage(w2, blocks=16, stride=2, pad=1, dilation=1)
+        self.layer3 = self._make_stage(w3, blocks=3, stride=1, pad=1, dilation=1)
+        self.layer4 = self._make_stage(w4, blocks=3, stride=1, pad=1, dilation=2)
 
     def _make_stage(self, planes: int, blocks: int, stride: int, pad: int, dilation: int) -> nn.Sequential:
         downsample = None
@@ -145,10 +153,10 @@ class MobileFeatureExtractor(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         x = self.layer1(self.stem(x))  # (B, 32, H/2, W/2)
-        l2 = self.layer2(x)  # (B, 32, H/4, W/4)
-        l3 = self.layer3(l2)  # (B, 64, H/4, W/4)
-        l4 = self.layer4(l3)  # (B, 64, H/4, W/4)
-        return torch.cat((l2, l3, l4), dim=1)  # (B, 160, H/4, W/4)
+        l2 = self.layer2(x)  # (B, w2, H/4, W/4)
+        l3 = self.layer3(l2)  # (B, w3, H/4, W/4)
+        l4 = self.layer4(l3)  # (B, w4, H/4, W/4)
+        return torch.cat((l2, l3, l4), dim=1)  # (B, w2 + w3 + w4, H/4, W/4)
 
 
 def images_to_tensor(images: torch.Tensor, name: str = "image") -> torch.Tensor:

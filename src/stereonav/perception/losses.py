@@ -29,9 +29,9 @@ def soft_iou_loss(pred: torch.Tensor, target: torch.Tensor, smooth: float = 1.0)
 
 def max_pool_grid(voxels: torch.Tensor, n: int) -> torch.Tensor:
     """Max-pool occupancy (B, N, N, N) to (B, n, n, n); the torch twin of ``geometry.grid.pool_grid``."""
-    if voxels.ndim != 4 or len(set(voxels.shape[1:])) != 1:
+    if voxels.ndim != 4 or not (voxels.shape[1] == voxels.shape[2] == voxels.shape[3]):
         raise ValueError(f"voxels must be (B, N, N, N), got shape {tuple(voxels.shape)}")
-    big = voxels.shape[-1]
+    big = int(voxels.shape[-1])
     if big % n:
         raise ValueError(f"cannot pool a {big}³ grid to {n}³: {n} does not divide {big}")
     if big == n:

@@ -148,3 +148,35 @@ def disparity_errors(pred: np.ndarray, gt: np.ndarray, bad_threshold: float = 2.
         "density": float(both.sum() / n_gt),
         "bad_all": float((bad.sum() + (n_gt - both.sum())) / n_gt),
     }
+
+
+@dataclass(frozen=True)
+class MiddleburyPair:
+    """A real rectified pair with ground truth (Middlebury 2014 "Motorcycle", ¼ scale, from scikit-image)."""
+
+    left: np.ndarray  # (500, 741, 3) uint8
+    right: np.ndarray
+    disparity: np.ndarray  # (500, 741) float32 px, NaN = no ground truth
+    focal: float = 994.978
+    cx: float = 311.193
+    cy: float = 254.877
+    doffs: float = 31.086
+    """x-offset of the principal points (px): depth = f·B / (d + doffs)."""
+    baseline: float = 0.193001
+
+
+def middlebury_motorcycle() -> MiddleburyPair:
+    """The pair ``skimage.data.stereo_motorcycle()`` ships, with its calibration (from its docstring)."""
+    from skimage.data import stereo_motorcycle
+
+    left, right, disp = stereo_motorcycle()
+    disp = np.where(np.isfinite(disp), disp, np.nan).astype(np.float32)
+    return MiddleburyPair(left, right, disp)
+
+
+def middlebury_voxels(pair: MiddleburyPair, disparity: np.ndarray, grid: GridSpec,
+                      mount_height: float = 1.2) -> np.ndarray:
+    """Back-project a disparity map of the Middlebury pair into ``grid`` (camera ``mount_height`` m up)."""
+    depth = disparity_to_depth(disparity, pair.focal, pair.baseline, pair.doffs)
+    points = backproject_depth(depth, pair.focal, pair.focal, pair.cx, pair.cy, mount_height)
+    return voxelize_points(points, grid)

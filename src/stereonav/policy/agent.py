@@ -3,7 +3,9 @@
 Observation in (one control step): ``LEFT``/``RIGHT`` uint8 (H, W, 3), ``GOAL`` (3,) float and,
 for ``gt-grid`` only, ``VOXELS`` (n, n, n). Action out: float32 ``(v, ω)`` clipped to the robot's
 limits. The model runs in eval mode under ``torch.inference_mode()``, in bf16 autocast when that
-is faster on this CPU (AMX) — see docs/models.md for the measurements.
+is faster on this CPU (AMX), through :func:`~stereonav.policy.inference.optimize_for_inference`
+(BatchNorm folded, exact cheaper layers, channels-last; ``optimize=False`` runs the model as is;
+``compile=True`` adds torch.compile, ~20–60 s once) — see docs/models.md for the measurements.
 """
 
 from __future__ import annotations
@@ -33,7 +35,8 @@ class LearnedAgent:
     privileged = False
 
     def __init__(self, model: torch.nn.Module, camera: CameraSpec, grid: GridSpec,
-                 robot: RobotSpec | None = None, bf16: bool | None = None):
+                 robot: RobotSpec | None = None, bf16: bool | None = None, optimize: bool = True,
+                 compile: bool = False):
         cfg = model.config
         if cfg.camera.resolution != camera.resolution:
             raise ValueError(
@@ -42,7 +45,6 @@ class LearnedAgent:
             )
         if cfg.grid != grid:
             raise ValueError(f"model was trained on grid {cfg.grid}, the environment uses {grid}")
-        self.model = model.eval()
         self.camera, self.grid = camera, grid
         self.robot = robot or RobotSpec()
         self.method = cfg.method
@@ -50,7 +52,12 @@ class LearnedAgent:
         if bf16 is None:
             bf16 = self.method in _BF16_METHODS and cpu_has_amx_bf16()
         self.bf16 = bool(bf16)
-        self._device = next(model.parameters()).device
+        if optimize:
+            from stereonav.policy.inference import optimize_for_inference
+
+            self.model = optimize_for_inference(model, bf16=self.bf16, compile=compile)
+        else:
+            self.model = model.eval()
 
     def reset(self, info: dict[str, Any]) -> None:
         """Nothing to reset: the policy is reactive (the paper drops the LSTM)."""
@@ -87,4 +94,6 @@ class LearnedAgent:
         batch = self.batch(observation)
         with torch.inference_mode(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.bf16):
             action = self.model.predict_action(batch)[0].float().cpu().numpy()
+        if not np.all(np.isfinite(action)):
+            raise FloatingPointError(f"{self.method} model produced a non-finite action {action.tolist()}")
         return self.robot.clip_action(action).astype(np.float32)

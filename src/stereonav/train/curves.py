@@ -26,6 +26,7 @@ def plot_curves(history: list[dict], path: str | Path, title: str = "") -> Path:
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     path = Path(path)
     stages: list[str] = []
@@ -63,6 +64,7 @@ def plot_curves(history: list[dict], path: str | Path, title: str = "") -> Path:
         for b in boundaries:
             ax.axvline(b, color="grey", lw=0.8, ls=":")
         ax.set_xlabel("epoch (all stages)")
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         ax.grid(alpha=0.3)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=7)

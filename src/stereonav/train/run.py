@@ -21,8 +21,8 @@ _VOLATILE = ("world_size", "stereonav_version", "device")
 
 def run_config(method: str, data: Path, preset: Preset, modular: bool, grid_n: int, world_size: int,
                device: str, stages) -> dict:
-    """The resolved configuration saved as ``OUT/config.json``."""
-    return {
+    """The resolved configuration saved as ``OUT/config.json`` (JSON-normalised: lists, not tuples)."""
+    return json.loads(json.dumps({
         "method": method,
         "data": str(Path(data).resolve()),
         "modular": modular,
@@ -32,7 +32,7 @@ def run_config(method: str, data: Path, preset: Preset, modular: bool, grid_n: i
         "world_size": world_size,
         "device": device,
         "stereonav_version": __version__,
-    }
+    }))
 
 
 def check_same_run(saved: dict, new: dict) -> None:
@@ -78,6 +78,8 @@ def train_method(*, method: str, data: Path, out: Path, preset: Preset, modular:
     data, out = Path(data), Path(out)
     if not data.is_dir():
         raise DatasetError(f"dataset directory {data} does not exist")
+    if preset.train.num_threads is not None:
+        torch.set_num_threads(preset.train.num_threads)
     dist = init_distributed(device)
     try:
         probe = DemoDataset(data, split="all", keys=())

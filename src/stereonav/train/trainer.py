@@ -154,10 +154,12 @@ def make_optimizer(model: nn.Module, cfg: TrainConfig) -> torch.optim.Optimizer:
     return torch.optim.Adam(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
 
 
-def _strided(ds: Dataset | None, stride: int) -> Dataset | None:
+def _strided(ds: Dataset | None, stride: int, offset: int = 0) -> Dataset | None:
+    """Every ``stride``-th sample from ``offset``: epoch e trains on offset e mod stride, so that
+    ``stride`` consecutive epochs together see every frame once."""
     if ds is None or stride <= 1:
         return ds
-    return Subset(ds, range(0, len(ds), stride))
+    return Subset(ds, range(offset % stride, len(ds), stride))
 
 
 def _train_loader(ds: Dataset, cfg: TrainConfig, dist: DistInfo, seed: int) -> DataLoader:
@@ -355,6 +357,9 @@ def fit(
     epochs_this_run = 0
     stopped = False
     for si in range(start_stage, len(stages)):
+        if stop_after_epochs is not None and epochs_this_run >= stop_after_epochs:
+            stopped = True  # stopped at a stage boundary: no need to set the next stage up
+            break
         stage = stages[si]
         resuming_here = pending is not None and si == start_stage
         if resuming_here and start_epoch == 0:
@@ -362,12 +367,12 @@ def fit(
 
         # ---- set the stage up: model mode, data, optimiser, DDP wrapper
         set_stage(raw_model, stage.name)
-        train_ds, val_ds = datasets(stage)
-        train_ds, val_ds = _strided(train_ds, cfg.frame_stride), _strided(val_ds, cfg.val_frame_stride)
-        if len(train_ds) == 0:
-            raise ValueError(f"stage {stage.name!r}: the training split is empty")
+        train_full, val_ds = datasets(stage)
+        val_ds = _strided(val_ds, cfg.val_frame_stride)  # a fixed subset: epochs stay comparable
+        if len(train_full) < max(1, cfg.frame_stride):
+            raise ValueError(f"stage {stage.name!r}: the training split has {len(train_full)} samples, "
+                             f"fewer than the frame stride {cfg.frame_stride}")
         shuffle_seed = cfg.seed + 1000 * si
-        train_loader = _train_loader(train_ds, cfg, dist, seed=shuffle_seed)
         val_loader = _val_loader(val_ds, cfg, dist)
         optimizer = make_optimizer(raw_model, cfg)
         model_for_train: nn.Module = raw_model
@@ -389,17 +394,20 @@ def fit(
                 break
             global_epoch = stage_offsets[si] + epoch + 1
             t0 = time.perf_counter()
+            train_ds = _strided(train_full, cfg.frame_stride, offset=epoch)
+            train_loader = _train_loader(train_ds, cfg, dist, seed=shuffle_seed)
             train_loader.sampler.set_epoch(epoch)  # the shuffle of (seed, stage, epoch)
             train_loader.generator.manual_seed(shuffle_seed * 100_003 + epoch)  # worker seeds, likewise
             train = train_one_epoch(model_for_train, train_loader, optimizer, cfg, dist,
                                     desc=f"{stage.name} {epoch + 1}/{stage.epochs}")
+            train_seconds = time.perf_counter() - t0
             val = evaluate(raw_model, val_loader, cfg, dist) if val_loader is not None else {}
             seconds = time.perf_counter() - t0
             record = {
                 "stage": stage.name, "stage_index": si, "epoch": epoch + 1, "global_epoch": global_epoch,
                 "train_loss": train.pop("loss"), "val_loss": val.pop("loss", None),
-                "train": train, "val": val, "seconds": seconds,
-                "samples_per_s": len(train_ds) / seconds if seconds > 0 else None,
+                "train": train, "val": val, "train_samples": len(train_ds), "seconds": seconds,
+                "samples_per_s": len(train_ds) / train_seconds if train_seconds > 0 else None,
             }
             history.append(record)
             epochs_this_run += 1
@@ -446,7 +454,7 @@ def fit(
         if finished:
             export(paths.model, raw_model, {"stage": stages[-1].name if stages else None,
                                             "global_epoch": len(history)})
-        if history:
+        elif history:  # a finished stage has drawn them already
             from stereonav.train.curves import plot_curves
 
             plot_curves(history, paths.curves, title=title)

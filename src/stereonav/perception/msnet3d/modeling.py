@@ -2,8 +2,8 @@
 
 Data flow (336×188, D = 96 disparities)::
 
-    left, right → MobileStereoNet extractor (no stem ReLUs) → (B, 160, H/4, W/4) each
-    group-wise correlation, 40 groups of 4 channels, D/4 levels → (B, 40, D/4, H/4, W/4)
+    left, right → MobileStereoNet extractor (64/128/128, no stem ReLUs) → (B, 320, H/4, W/4) each
+    group-wise correlation, 40 groups of 8 channels, D/4 levels → (B, 40, D/4, H/4, W/4)
     dres0, dres1 (3-D inverted residuals) → 3 stacked 3-D hourglasses → classifiers → (B, 1, D/4, H/4, W/4)
     trilinear upsampling to (D, H, W), softmax over D, soft-argmin → disparity (B, H, W)
 
@@ -18,7 +18,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from stereonav.perception.blocks import MobileFeatureExtractor, MobileV2Residual3D, conv_bn_3d, pad_to_multiple
+from stereonav.perception.blocks import MSNET_WIDTHS, MobileFeatureExtractor, MobileV2Residual3D, conv_bn_3d, pad_to_multiple
 from stereonav.perception.msnet3d.configuration import MSNet3DConfig
 
 
@@ -75,7 +75,7 @@ class MSNet3D(nn.Module):
         self.config = config or MSNet3DConfig()
         c, g = self.config.hourglass_channels, self.config.num_groups
         self.max_disparity = self.config.disparity_range
-        self.feature_extraction = MobileFeatureExtractor(relu_after_stem=False)
+        self.feature_extraction = MobileFeatureExtractor(relu_after_stem=False, widths=MSNET_WIDTHS)
         self.dres0 = nn.Sequential(MobileV2Residual3D(g, c, 1, 3), MobileV2Residual3D(c, c, 1, 3))
         self.dres1 = nn.Sequential(MobileV2Residual3D(c, c, 1, 3), MobileV2Residual3D(c, c, 1, 3))
         self.hourglasses = nn.ModuleList([Hourglass3D(c) for _ in range(3)])
@@ -97,7 +97,7 @@ class MSNet3D(nn.Module):
         right, _, _ = pad_to_multiple(right, 16)
         hp, wp = left.shape[-2:]
         b = left.shape[0]
-        feats = self.feature_extraction(torch.cat((left, right), dim=0))  # (2B, 160, Hp/4, Wp/4)
+        feats = self.feature_extraction(torch.cat((left, right), dim=0))  # (2B, 320, Hp/4, Wp/4)
         volume = groupwise_correlation_volume(feats[:b], feats[b:], self.max_disparity // 4, self.config.num_groups)
         cost0 = self.dres0(volume)
         cost0 = self.dres1(cost0) + cost0

@@ -15,7 +15,7 @@ class SGBMConfig(PolicyConfig):
     stages: ClassVar[tuple[str, ...]] = ("policy",)
 
     num_disparities: int | None = None
-    """None = enough to see down to 0.3 m with this camera (64 at 336×188)."""
+    """None = enough to see down to 0.3 m with this camera (80 at 336×188)."""
     block_size: int = 5
     sgbm_mode: str = "sgbm_3way"
 

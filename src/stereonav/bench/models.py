@@ -1,0 +1,261 @@
+"""``stereonav bench --models``: parameters, MACs and CPU latency of every method's network.
+
+For each method and resolution: parameters (perception / policy / total), MACs of one forward
+pass at batch 1 (fvcore's ``FlopCountAnalysis``, which counts one fused multiply-add as one
+"flop", i.e. MACs; SGBM's OpenCV matcher is not a network and is not counted), and latency of
+perception + policy at batch 1 on the CPU (``torch.set_num_threads(2)``; median and minimum of
+``repeats`` timed runs after warm-up) for the :data:`VARIANTS` (eager fp32 / bf16 autocast, and
+:func:`stereonav.policy.inference.optimize_for_inference` in fp32 / bf16 / bf16 + torch.compile).
+``run(quick=False)`` also measures a training step of SNN (joint stage) at batch 16.
+
+The paper's Table III is kept in ``PAPER_TABLE`` for the side-by-side in docs/models.md.
+"""
+
+from __future__ import annotations
+
+import logging
+import statistics
+import time
+from typing import Callable
+
+import torch
+
+from stereonav.constants import ACTION, DEPTH, GOAL, LEFT, RIGHT, VOXELS
+from stereonav.geometry.camera import CameraSpec
+
+METHODS = ("resnet", "mono-depth", "stereo-depth", "snn", "sgbm", "gt-grid")
+PAPER_TABLE = {  # paper Table III: MACs, params (at 672×376 on an RTX 4070)
+    "resnet": {"macs_g": 1.82, "params_m": 11.35},
+    "mono-depth": {"macs_g": 91.38, "params_m": 35.52, "note": "Depth Anything"},
+    "stereo-depth": {"macs_g": 300.34, "params_m": 13.11, "note": "MobileStereoNet"},
+    "snn": {"macs_g": 9.53, "params_m": 1.15},
+}
+
+
+def _batch(camera: CameraSpec, b: int = 1, n: int = 64) -> dict:
+    g = torch.Generator().manual_seed(0)
+    h, w = camera.height, camera.width
+    return {
+        LEFT: torch.randint(0, 256, (b, h, w, 3), dtype=torch.uint8, generator=g),
+        RIGHT: torch.randint(0, 256, (b, h, w, 3), dtype=torch.uint8, generator=g),
+        DEPTH: torch.rand(b, h, w, generator=g) * 5 + 0.5,
+        VOXELS: (torch.rand(b, n, n, n, generator=g) < 0.03).to(torch.uint8),
+        GOAL: torch.randn(b, 3, generator=g),
+        ACTION: torch.randn(b, 2, generator=g),
+    }
+
+
+def _params(model) -> dict[str, float]:
+    total = sum(p.numel() for p in model.parameters())
+    policy = sum(p.numel() for p in model.policy.parameters())
+    enc = getattr(model, "obstacle_encoder", None)
+    if enc is not None:
+        policy += sum(p.numel() for p in enc.parameters())
+    return {"params_m": total / 1e6, "policy_params_m": policy / 1e6, "perception_params_m": (total - policy) / 1e6}
+
+
+class _ActionWrapper(torch.nn.Module):
+    """fvcore traces modules with tensor inputs: rebuild the batch dict inside."""
+
+    def __init__(self, model, keys):
+        super().__init__()
+        self.model, self.keys = model, keys
+
+    def forward(self, *tensors):
+        return self.model.predict_action(dict(zip(self.keys, tensors)))
+
+
+def count_macs(model, batch: dict) -> float:
+    """MACs (fvcore 'flops') of ``predict_action`` on ``batch``."""
+    from fvcore.nn import FlopCountAnalysis
+
+    for name in ("fvcore", "fvcore.nn.jit_analysis"):
+        logging.getLogger(name).setLevel(logging.ERROR)
+    keys = [k for k in (LEFT, RIGHT, VOXELS, GOAL) if k in batch]
+    wrapper = _ActionWrapper(model, keys).eval()
+    with torch.no_grad():
+        analysis = FlopCountAnalysis(wrapper, tuple(batch[k] for k in keys))
+        analysis.unsupported_ops_warnings(False).uncalled_modules_warnings(False)
+        return float(analysis.total())
+
+
+def time_call(fn: Callable[[], object], repeats: int, warmup: int = 2) -> dict[str, float]:
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    med = statistics.median(times)
+    return {"median_ms": med * 1e3, "min_ms": min(times) * 1e3, "hz": 1.0 / med, "repeats": repeats}
+
+
+VARIANTS = ("fp32", "bf16", "opt_fp32", "opt_bf16", "opt_bf16_compiled")
+"""Latency variants: eager fp32; eager under bf16 autocast; ``optimize_for_inference`` (BN folded,
+exact rewrites, channels-last) in fp32 and bf16; and the latter compiled with TorchInductor."""
+
+
+def _latencies(model, method: str, batch: dict, repeats: int, warmup: int, variants=VARIANTS) -> dict[str, dict]:
+    from stereonav.policy.inference import optimize_for_inference
+
+    out = {}
+    for variant in variants:
+        if variant in ("bf16", "opt_bf16", "opt_bf16_compiled") and method in ("sgbm", "gt-grid"):
+            continue  # a 15-MMAC policy: nothing for bf16 to win
+        if variant == "opt_bf16_compiled" and method != "snn":
+            continue
+        if variant.startswith("opt"):
+            runner = optimize_for_inference(model, bf16="bf16" in variant, compile="compiled" in variant)
+            fn = lambda runner=runner: runner.predict_action(batch)  # noqa: E731
+            if "compiled" in variant:
+                fn()  # compile outside the timing
+        else:
+            def fn(bf16=variant == "bf16"):
+                with torch.inference_mode(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+                    return model.predict_action(batch)
+        out[variant] = time_call(fn, repeats, warmup)
+    return out
+
+
+def train_step_rate(camera: CameraSpec, batch_size: int = 16, steps: int = 3, bf16: bool = False) -> dict[str, float]:
+    """Samples/s of one SNN joint-stage Adam step (forward + backward + update) at ``batch_size``."""
+    from stereonav.policy import build_model
+
+    model = build_model("snn", camera=camera, stage="joint").train()
+    opt = torch.optim.Adam(model.parameters(), lr=1e-3)
+    batch = _batch(camera, batch_size)
+
+    def step():
+        opt.zero_grad(set_to_none=True)
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+            loss, _ = model(batch)
+        loss.backward()
+        opt.step()
+
+    t = time_call(step, steps, warmup=1)
+    return {"batch": batch_size, "step_s": t["median_ms"] / 1e3, "samples_per_s": batch_size * t["hz"], "bf16": bf16}
+
+
+def run(quick: bool = False, resolutions=((336, 188), (672, 376)), methods=METHODS) -> dict:
+    """Benchmark every method at every resolution; ``quick`` = fewer repeats, first resolution only."""
+    from stereonav.policy import build_model
+
+    torch.set_num_threads(2)
+    if quick:
+        resolutions = resolutions[:1]
+    results: dict = {"threads": torch.get_num_threads(), "rows": [], "paper": PAPER_TABLE}
+    for w, h in resolutions:
+        camera = CameraSpec(w, h)
+        batch = _batch(camera)
+        for method in methods:
+            torch.manual_seed(0)
+            model = build_model(method, camera=camera).eval()
+            very_slow = method == "stereo-depth" and w >= 600  # ~10–60 s per call on 2 cores
+            slow = method == "stereo-depth" or w >= 600
+            repeats = 1 if very_slow else 3 if (quick or slow) else 20
+            variants = ("fp32", "opt_bf16") if very_slow else VARIANTS
+            row = {"method": method, "resolution": f"{w}x{h}", **_params(model)}
+            row["macs_g"] = count_macs(model, batch) / 1e9
+            row["latency"] = _latencies(model, method, batch, repeats, 1 if slow else 2, variants)
+            results["rows"].append(row)
+    if not quick:
+        results["train_step"] = train_step_rate(CameraSpec(*resolutions[0]), 16)
+    return results
+
+
+def format_table(results: dict) -> str:
+    """A Markdown table: one row per method and resolution."""
+    head = ("| method | resolution | params (M) | MACs (G) | fp32 ms (Hz) | bf16 ms (Hz) | "
+            "optimised fp32 ms (Hz) | optimised bf16 ms (Hz) | + compiled ms (Hz) |")
+    lines = [head, "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+
+    def cell(lat: dict | None) -> str:
+        return "–" if lat is None else f"{lat['median_ms']:.1f} ({lat['hz']:.1f})"
+
+    for r in results["rows"]:
+        lat = r["latency"]
+        cells = " | ".join(cell(lat.get(v)) for v in VARIANTS)
+        lines.append(f"| {r['method']} | {r['resolution']} | {r['params_m']:.2f} | {r['macs_g']:.2f} | {cells} |")
+    if "train_step" in results:
+        t = results["train_step"]
+        lines.append("")
+        lines.append(f"SNN joint training step, batch {t['batch']}: {t['step_s']:.2f} s ({t['samples_per_s']:.1f} samples/s)")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m stereonav.bench.models [--quick] [--json]`` (the CLI wires ``stereonav bench --models`` here)."""
+    import argparse
+    import json
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    results = run(quick=args.quick)
+    print(json.dumps(results) if args.json else format_table(results))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
+
+
+def middlebury_check(figure_path: str | None = None, grid_n: int = 64) -> dict:
+    """SGBM on the real Middlebury Motorcycle pair: disparity errors, voxel IoU, and (optionally) a figure."""
+    import numpy as np
+
+    from stereonav.geometry.grid import GridSpec, pool_grid
+    from stereonav.perception.sgbm import SGBMParams, disparity_errors, middlebury_motorcycle, middlebury_voxels, sgbm_disparity
+
+    pair = middlebury_motorcycle()
+    params = SGBMParams(num_disparities=64, block_size=5)
+    t = time.perf_counter()
+    disp = sgbm_disparity(pair.left, pair.right, params)
+    sgbm_ms = (time.perf_counter() - t) * 1e3
+    err = disparity_errors(disp, pair.disparity)
+    grid = GridSpec(n=grid_n)
+    pred, gt = middlebury_voxels(pair, disp, grid), middlebury_voxels(pair, pair.disparity, grid)
+    out = {**err, "sgbm_ms": sgbm_ms, "voxel_iou_64": float((pred & gt).sum() / max(1, (pred | gt).sum()))}
+    p16, g16 = pool_grid(pred, 16), pool_grid(gt, 16)
+    out["voxel_iou_16"] = float((p16 & g16).sum() / max(1, (p16 | g16).sum()))
+    if figure_path:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig = plt.figure(figsize=(13, 7.5))
+        vmax = float(np.nanmax(pair.disparity))
+        for i, (img, title) in enumerate(
+            [(pair.left, "left image (Middlebury 2014 Motorcycle, ¼ scale)"),
+             (pair.disparity, "ground-truth disparity"),
+             (disp, f"SGBM disparity (EPE {err['epe']:.2f} px, bad-2 {100 * err['bad']:.1f} %)")]
+        ):
+            ax = fig.add_subplot(2, 3, i + 1)
+            ax.imshow(img, cmap=None if img.ndim == 3 else "magma", vmin=0, vmax=vmax if img.ndim == 2 else None)
+            ax.set_title(title, fontsize=9)
+            ax.axis("off")
+        for i, (vox, title) in enumerate([(gt, "voxels from ground-truth disparity"),
+                                          (pred, f"voxels from SGBM (IoU {out['voxel_iou_64']:.2f} at 64³)")]):
+            ax = fig.add_subplot(2, 3, 4 + i, projection="3d")
+            x, y, z = np.nonzero(vox)
+            ax.scatter(z * grid.voxel_size, x * grid.voxel_size + grid.x_min, y * grid.voxel_size, c=z, cmap="viridis", s=2)
+            ax.set_xlabel("z forward (m)")
+            ax.set_ylabel("x left (m)")
+            ax.set_zlabel("y up (m)")
+            ax.set_xlim(0, grid.extent)
+            ax.set_ylim(grid.x_min, -grid.x_min)
+            ax.set_zlim(0, 3)
+            ax.view_init(elev=20, azim=-150)
+            ax.set_title(title, fontsize=9)
+        ax = fig.add_subplot(2, 3, 6)
+        bad = np.abs(disp - pair.disparity)
+        ax.imshow(np.where(np.isfinite(bad), bad, np.nan), cmap="inferno", vmin=0, vmax=4)
+        ax.set_title("|SGBM − GT| (px, 0–4; blank = no match / no GT)", fontsize=9)
+        ax.axis("off")
+        fig.tight_layout()
+        fig.savefig(figure_path, dpi=90)
+        plt.close(fig)
+    return out

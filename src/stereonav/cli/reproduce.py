@@ -1,0 +1,34 @@
+"""``stereonav reproduce``: collect → train every method → eval → report (resumable)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--preset", choices=("smoke", "cpu", "paper"), default="cpu", help="size of the reproduction")
+    p.add_argument("--out", type=Path, required=True, help="output directory; re-run the same command to resume")
+    p.add_argument("--workers", type=int, default=2, help="collection worker processes")
+    p.add_argument("--only", nargs="+", default=None, metavar="RUN",
+                   help="train/evaluate only these runs (snn, gt-grid, resnet, mono-depth, stereo-depth, sgbm, "
+                        "snn-no-modular, gt-grid-16, gt-grid-4)")
+    p.add_argument("--skip-cost", action="store_true", help="skip the computation-cost benchmark")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
+def run(args: argparse.Namespace) -> int:
+    from stereonav.errors import StereoNavError
+    from stereonav.evaluation.reproduce import RUNS, reproduce
+
+    runs = RUNS
+    if args.only:
+        known = {r.name for r in RUNS}
+        bad = [n for n in args.only if n not in known]
+        if bad:
+            raise StereoNavError(f"unknown run(s) {', '.join(bad)}; choose from {', '.join(sorted(known))}")
+        runs = tuple(r for r in RUNS if r.name in args.only)
+    paths = reproduce(args.preset, args.out, runs=runs, workers=args.workers, progress=not args.no_progress,
+                      skip_cost=args.skip_cost)
+    print(f"report written: {paths.get('report')}")
+    return 0

@@ -1,0 +1,164 @@
+"""``stereonav reproduce``: collect → train every method → evaluate → report, every stage resumable.
+
+Layout of ``OUT``::
+
+    data/                     the demonstrations (seen scenes only)
+    train/<run>/              one training run per method / ablation (model.pt when finished)
+    eval/<run>/episodes.jsonl one evaluation per run, on the seen and novel scenes' fixed episodes
+    cost.json                 the computation-cost table (stereonav bench --models)
+    report/                   tables (Markdown, LaTeX), figures, summary.json
+    reproduce.json            the resolved preset and which stages are done
+
+Re-running the same command continues where it stopped: finished stages are skipped (a stage is
+finished when its output exists: ``model.pt``, a complete ``episodes.jsonl``, ...), unfinished ones
+resume from their own checkpoints.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+
+@dataclass(frozen=True)
+class Run:
+    """One trained agent of the reproduction."""
+
+    name: str
+    """Directory name under train/ and eval/ (and the method label in the report)."""
+    method: str
+    """The METHOD trained."""
+    modular: bool = True
+    grid_n: int = 64
+    report_as: str | None = None
+    """Method name in the main table, or None for an ablation-only run."""
+
+
+RUNS: tuple[Run, ...] = (
+    Run("snn", "snn", report_as="snn"),
+    Run("gt-grid", "gt-grid", report_as="gt-grid"),
+    Run("resnet", "resnet", report_as="resnet"),
+    Run("mono-depth", "mono-depth", report_as="mono-depth"),
+    Run("stereo-depth", "stereo-depth", report_as="stereo-depth"),
+    Run("sgbm", "sgbm", report_as="sgbm"),
+    Run("snn-no-modular", "snn", modular=False),
+    Run("gt-grid-16", "gt-grid", grid_n=16),
+    Run("gt-grid-4", "gt-grid", grid_n=4),
+)
+
+
+def _say(msg: str) -> None:
+    print(f"[reproduce {time.strftime('%H:%M:%S')}] {msg}", file=sys.stderr, flush=True)
+
+
+def _state(out: Path) -> dict:
+    p = out / "reproduce.json"
+    return json.loads(p.read_text()) if p.exists() else {"done": []}
+
+
+def _mark(out: Path, state: dict, stage: str) -> None:
+    if stage not in state["done"]:
+        state["done"].append(stage)
+    tmp = out / "reproduce.json.tmp"
+    tmp.write_text(json.dumps(state, indent=1) + "\n")
+    tmp.replace(out / "reproduce.json")
+
+
+def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] = RUNS, workers: int = 2,
+              progress: bool = True, skip_cost: bool = False) -> dict:
+    from stereonav.configs import get_preset, to_dict
+    from stereonav.datasets.collect import CollectConfig, collect
+    from stereonav.evaluation.agents import make_agent
+    from stereonav.evaluation.report import write_report
+    from stereonav.evaluation.runner import evaluate, read_records, resolve_scenes
+    from stereonav.sim.scenes import scenes_for_split
+    from stereonav.train.run import train_method
+
+    preset = get_preset(preset_name)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    state = _state(out)
+    if state.get("preset") not in (None, to_dict(preset)):
+        from stereonav.errors import StereoNavError
+
+        raise StereoNavError(f"{out} holds a reproduction with another preset; use a new --out")
+    state["preset"] = to_dict(preset)
+    stages = ["collect"] + [f"train:{r.name}" for r in runs] + [f"eval:{r.name}" for r in runs] + ["cost", "report"]
+    total = len(stages)
+
+    def step(stage: str) -> bool:
+        k = stages.index(stage) + 1
+        if stage in state["done"]:
+            _say(f"stage {k}/{total} {stage}: done already")
+            return False
+        _say(f"stage {k}/{total} {stage} ...")
+        return True
+
+    data = out / "data"
+    if step("collect"):
+        cfg = CollectConfig(
+            scenes=tuple(scenes_for_split("seen")), episodes_per_scene=preset.data.episodes_per_scene,
+            resolution=tuple(preset.data.resolution), max_steps=preset.data.max_steps,
+        )
+        collect(data, cfg, workers=workers, resume=(data / "meta.json").exists(), progress=progress)
+        _mark(out, state, "collect")
+
+    for r in runs:
+        if step(f"train:{r.name}"):
+            run_dir = out / "train" / r.name
+            train_method(method=r.method, data=data, out=run_dir, preset=preset, modular=r.modular, grid_n=r.grid_n,
+                         resume=(run_dir / "config.json").exists())
+            _mark(out, state, f"train:{r.name}")
+
+    scenes = resolve_scenes(["seen", "novel"])
+    n_eval = preset.eval.episodes_per_scene
+    for r in runs:
+        if step(f"eval:{r.name}"):
+            agent = make_agent(r.method, out / "train" / r.name / "model.pt")
+            evaluate(lambda: agent, r.report_as or r.name, scenes, n_eval, out / "eval" / r.name,
+                     resolution=tuple(agent.camera.resolution), progress=progress,
+                     max_steps=preset.eval.max_steps)
+            _mark(out, state, f"eval:{r.name}")
+
+    cost_path = out / "cost.json"
+    if step("cost"):
+        cost = {}
+        if not skip_cost:
+            from stereonav.bench.models import run as bench_models
+
+            cost = bench_models(quick=preset_name == "smoke")
+        cost_path.write_text(json.dumps(cost, indent=1, default=float) + "\n")
+        _mark(out, state, "cost")
+
+    # the report is cheap: always rewritten from what is on disk
+    _say(f"stage {total}/{total} report ...")
+    records = {r.report_as: read_records(out / "eval" / r.name / "episodes.jsonl") for r in runs if r.report_as}
+    records = {m: recs for m, recs in records.items() if recs}
+
+    def recs(name: str):
+        return read_records(out / "eval" / name / "episodes.jsonl")
+
+    names = {r.name for r in runs}
+    ablations = {}
+    if "snn-no-modular" in names:
+        ablations["modular"] = {"with": records.get("snn", []), "without": recs("snn-no-modular")}
+    if {"gt-grid-16", "gt-grid-4"} & names:
+        ablations["grid_size"] = {64: records.get("gt-grid", []), 16: recs("gt-grid-16"), 4: recs("gt-grid-4")}
+    cost = json.loads(cost_path.read_text()) if cost_path.exists() else None
+    paths = write_report(records, out / "report", cost_table=_cost_table(cost), ablations=ablations,
+                         title=f"stereonav reproduction, preset {preset_name}")
+    _mark(out, state, "report")
+    _say(f"report: {paths['report']}")
+    return {k: str(v) for k, v in paths.items() if not isinstance(v, dict)}
+
+
+def _cost_table(bench: dict | None) -> dict | None:
+    """``stereonav bench --models`` results → the report's cost-table input."""
+    if not bench:
+        return None
+    if "methods" in bench and isinstance(bench["methods"], dict):
+        return bench["methods"]
+    return bench
