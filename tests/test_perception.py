@@ -55,12 +55,12 @@ def test_multilevel_loss_uses_max_pooled_targets():
 @pytest.mark.parametrize("grid,sizes", [(64, [8, 16, 32, 64]), (16, [8, 16]), (4, [4])])
 def test_stereovoxelnet_shapes_for_each_grid(grid, sizes):
     net = StereoVoxelNet(StereoVoxelNetConfig(camera=TINY, output_grid=grid)).eval()
-    x = torch.randn(2, 3, 36, 64)
+    x = torch.randn(1, 3, 36, 64)
     with torch.no_grad():
         out = net(x, x)
     assert list(out) == sizes
     for s, p in out.items():
-        assert p.shape == (2, s, s, s) and float(p.min()) >= 0 and float(p.max()) <= 1
+        assert p.shape == (1, s, s, s) and float(p.min()) >= 0 and float(p.max()) <= 1
 
 
 def test_stereovoxelnet_works_at_both_paper_resolutions_with_the_same_fc():
@@ -113,15 +113,16 @@ def test_groupwise_correlation_and_soft_argmin_hand_cases():
 
 
 def test_msnet3d_shapes_train_and_eval():
-    net = MSNet3D(MSNet3DConfig(camera=TINY))
-    assert net.max_disparity == 32  # 192 · 64/672 = 18.3 -> next multiple of 16
+    assert MSNet3DConfig(camera=TINY).disparity_range == 32  # 192 · 64/672 = 18.3 -> next multiple of 16
+    assert MSNet3DConfig(camera=CameraSpec(336, 188)).disparity_range == 96
+    net = MSNet3D(MSNet3DConfig(camera=TINY, max_disparity=16))
     x = torch.randn(2, 3, 36, 64)
     outs = net(x, x)
     assert len(outs) == 4 and all(o.shape == (2, 36, 64) for o in outs)
     net.eval()
     with torch.no_grad():
         d = net(x, x)
-    assert d.shape == (2, 36, 64) and float(d.min()) >= 0 and float(d.max()) <= 31
+    assert d.shape == (2, 36, 64) and float(d.min()) >= 0 and float(d.max()) <= 15
     with pytest.raises(ValueError, match="multiple of 16"):
         MSNet3DConfig(max_disparity=20)
 

@@ -58,7 +58,7 @@ def test_policy_module_shapes_and_signed_turn_rate():
 @pytest.mark.parametrize("method", LEARNED_METHODS)
 def test_every_method_trains_each_stage_and_predicts(method):
     torch.manual_seed(0)
-    small = {"snn": {"policy_grid": 16}, "stereo-depth": {"max_disparity": 16}}.get(method, {})
+    small = {"snn": {"policy_grid": 4}, "stereo-depth": {"max_disparity": 16}}.get(method, {})
     model = build_model(method, camera=TINY, **small)
     batch = make_batch()
     for stage in model.config.stages:
@@ -109,6 +109,10 @@ def test_wrong_inputs_are_named_clearly():
     batch = make_batch()
     batch[GOAL] = torch.zeros(2, 2)
     with pytest.raises(ValueError, match=r"goal must be \(B, 3\)"):
+        model.predict_action(batch)
+    batch = make_batch()
+    batch[GOAL] = torch.zeros(3, 3)
+    with pytest.raises(ValueError, match="2 observations but 3 goals"):
         model.predict_action(batch)
     batch = make_batch(n=32)
     with pytest.raises(ValueError, match=r"\(B, 64, 64, 64\)"):

@@ -177,7 +177,7 @@ def test_fit_writes_the_run_directory_and_learns(tmp_path):
     assert len(state["history"]) == 9
 
 
-@pytest.mark.parametrize("kill_after", [2, 3])  # mid-stage, and exactly at a stage boundary
+@pytest.mark.parametrize("kill_after", [2, 3])  # at the perception→policy boundary, and mid-stage
 def test_resume_continues_exactly(tmp_path, kill_after):
     full, full_model = run_toy(tmp_path / "full")
     part, _ = run_toy(tmp_path / "part", stop_after=kill_after)

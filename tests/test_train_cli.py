@@ -119,3 +119,27 @@ def test_torchrun_two_cpu_processes_on_gloo(data, tmp_path):
     from stereonav.policy.checkpoint import load_checkpoint
 
     load_checkpoint(out / "model.pt", expected_method="gt-grid")
+
+
+@pytest.mark.parametrize("method", ["snn", "gt-grid", "resnet", "mono-depth", "stereo-depth", "sgbm"])
+def test_every_planned_stage_gets_the_keys_its_model_reads(method):
+    """The stage table (stereonav.train.stages) against the real models: one forward per stage."""
+    import torch
+
+    from stereonav.bench.train import random_batch
+    from stereonav.configs import TrainConfig, get_preset
+    from stereonav.geometry.camera import CameraSpec
+    from stereonav.geometry.grid import GridSpec
+    from stereonav.train.run import build_training_model
+    from stereonav.train.stages import plan_stages
+    from stereonav.train.trainer import set_model_stage
+
+    torch.manual_seed(0)
+    model = build_training_model(method, get_preset("smoke"), CameraSpec(96, 54), GridSpec(), 64)
+    model.train()
+    for stage in plan_stages(method, TrainConfig(), model=model):
+        set_model_stage(model, stage.name)
+        batch = random_batch(stage.keys, 2, 96, 54)
+        with torch.no_grad():
+            loss, logs = model(batch)
+        assert torch.isfinite(loss), (method, stage.name)

@@ -137,14 +137,33 @@ def train_step_rate(camera: CameraSpec, batch_size: int = 16, steps: int = 3, bf
     return {"batch": batch_size, "step_s": t["median_ms"] / 1e3, "samples_per_s": batch_size * t["hz"], "bf16": bf16}
 
 
-def run(quick: bool = False, resolutions=((336, 188), (672, 376)), methods=METHODS) -> dict:
-    """Benchmark every method at every resolution; ``quick`` = fewer repeats, first resolution only."""
+def _loadavg() -> float | None:
+    """1-minute load average (the machine is shared: timings are only as good as it was idle)."""
+    try:
+        with open("/proc/loadavg") as f:
+            return float(f.read().split()[0])
+    except OSError:
+        return None
+
+
+def run(quick: bool = False, resolutions=((336, 188), (672, 376)), methods=METHODS, progress: bool = True) -> dict:
+    """Benchmark every method at every resolution; ``quick`` = fewer repeats, first resolution only.
+
+    Progress lines go to stderr (``progress=False`` silences them); stdout stays clean for --json.
+    """
+    import sys
+
     from stereonav.policy import build_model
+
+    def say(msg: str) -> None:
+        if progress:
+            print(f"[bench --models] {msg}", file=sys.stderr, flush=True)
 
     torch.set_num_threads(2)
     if quick:
         resolutions = resolutions[:1]
-    results: dict = {"threads": torch.get_num_threads(), "rows": [], "paper": PAPER_TABLE}
+    results: dict = {"threads": torch.get_num_threads(), "rows": [], "paper": PAPER_TABLE,
+                     "load_average_start": _loadavg()}
     for w, h in resolutions:
         camera = CameraSpec(w, h)
         batch = _batch(camera)
@@ -159,8 +178,11 @@ def run(quick: bool = False, resolutions=((336, 188), (672, 376)), methods=METHO
             row["macs_g"] = count_macs(model, batch) / 1e9
             row["latency"] = _latencies(model, method, batch, repeats, 1 if slow else 2, variants)
             results["rows"].append(row)
+            say(f"{method} {w}x{h}: " + ", ".join(f"{k} {v['median_ms']:.0f} ms" for k, v in row["latency"].items()))
     if not quick:
         results["train_step"] = train_step_rate(CameraSpec(*resolutions[0]), 16)
+        results["train_step_bf16"] = train_step_rate(CameraSpec(*resolutions[0]), 16, bf16=True)
+    results["load_average_end"] = _loadavg()
     return results
 
 
@@ -177,10 +199,13 @@ def format_table(results: dict) -> str:
         lat = r["latency"]
         cells = " | ".join(cell(lat.get(v)) for v in VARIANTS)
         lines.append(f"| {r['method']} | {r['resolution']} | {r['params_m']:.2f} | {r['macs_g']:.2f} | {cells} |")
-    if "train_step" in results:
-        t = results["train_step"]
-        lines.append("")
-        lines.append(f"SNN joint training step, batch {t['batch']}: {t['step_s']:.2f} s ({t['samples_per_s']:.1f} samples/s)")
+    for key in ("train_step", "train_step_bf16"):
+        if key in results:
+            t = results[key]
+            kind = "bf16 autocast" if t["bf16"] else "fp32"
+            lines.append("")
+            lines.append(f"SNN joint training step ({kind}), batch {t['batch']}: {t['step_s']:.2f} s "
+                         f"({t['samples_per_s']:.1f} samples/s)")
     return "\n".join(lines)
 
 

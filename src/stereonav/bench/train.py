@@ -15,7 +15,9 @@ from stereonav.constants import ACTION, DEPTH, GOAL, LEFT, RIGHT, VOXELS
 
 RESOLUTION = (336, 188)
 DEFAULT_CASES = (("snn", "perception", 8), ("snn", "policy", 16), ("snn", "joint", 8))
-EXTRA_CASES = (("resnet", "policy", 16), ("stereo-depth", "depth", 8), ("gt-grid", "policy", 16))
+# The stereo-depth network's depth stage is left out: one training step of it at 336×188 takes
+# minutes on 2 cores (pass it in ``cases`` to measure it anyway).
+EXTRA_CASES = (("resnet", "policy", 16), ("gt-grid", "policy", 16))
 
 
 def random_batch(keys, batch_size: int, width: int, height: int, grid_n: int = 64, seed: int = 0) -> dict:
@@ -102,9 +104,12 @@ def run(quick: bool = False, cases=None) -> dict:
     import torch
 
     cases = cases or (DEFAULT_CASES if quick else DEFAULT_CASES + EXTRA_CASES)
-    steps = 2 if quick else 5
+    import sys
+
+    steps = 2 if quick else 3
     rows = []
     for method, stage, bs in cases:
+        print(f"[bench] train: {method} {stage}, batch {bs}, fp32 vs bf16 ...", file=sys.stderr, flush=True)
         try:
             rows.append(measure_case(method, stage, bs, steps))
         except (ImportError, ValueError, NotImplementedError) as exc:  # a model not built in this checkout

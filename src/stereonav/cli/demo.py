@@ -19,7 +19,8 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--episodes-per-scene", type=int, default=1, help="fixed episodes per scene")
     p.add_argument("--checkpoint", default=None, help="an SNN checkpoint (default: the one shipped in the package)")
     p.add_argument("--no-animation", action="store_true", help="skip the GIF (faster)")
-    p.add_argument("--frame-stride", type=int, default=2, help="animate every k-th control step")
+    p.add_argument("--frame-stride", type=int, default=3, help="animate every k-th control step")
+    p.add_argument("--max-steps", type=int, default=300, help="step limit per demo episode")
 
 
 def _voxel_top_view(prob, size: int):
@@ -90,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
     frames, records = [], []
     try:
         for scene in args.scenes:
-            env = PointNavEnv(scene=scene, resolution=camera.resolution, world=world)
+            env = PointNavEnv(scene=scene, resolution=camera.resolution, world=world, max_steps=args.max_steps)
             for ep in episodes_for_scene(scene, args.episodes_per_scene, world=world):
                 obs, info = env.reset(options={"episode": ep})
                 agent.reset(info)
@@ -121,7 +122,7 @@ def run(args: argparse.Namespace) -> int:
                 }
                 records.append(rec)
                 print(f"{scene} episode {ep.episode_id}: {'success' if rec['success'] else 'failure'} "
-                      f"after {rec['steps']} steps, SPL {rec['spl']:.2f}, NE {rec['navigation_error']:.2f} m")
+                      f"after {rec['steps']} steps, SPL {rec['spl']:.2f}, NE {rec['navigation_error']:.2f} m", flush=True)
             plot_scene_trajectories(scene, get_scene(scene).split, {"snn": [r for r in records if r["scene"] == scene]},
                                     args.out / f"trajectories_{scene}.png", occupancy_map=env.occupancy_map)
     finally:

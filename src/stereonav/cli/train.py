@@ -6,6 +6,7 @@ Multi-GPU / multi-node: ``torchrun --nproc_per_node N -m stereonav.cli.main trai
 from __future__ import annotations
 
 import argparse
+import sys
 
 
 def _stage_epochs(text: str) -> tuple[str, int]:
@@ -92,6 +93,13 @@ def run(args: argparse.Namespace) -> int:
     from stereonav.train.run import train_method
 
     preset = resolve_preset(args)
+    try:
+        from stereonav.train.stages import plan_stages
+
+        plan_stages(args.method, preset.train, modular=args.modular, grid_n=args.grid)  # flag conflicts, early
+    except ValueError as exc:
+        print(f"stereonav train: error: {exc}", file=sys.stderr)
+        return 2
     summary = train_method(
         method=args.method,
         data=Path(args.data),

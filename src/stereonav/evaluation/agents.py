@@ -6,6 +6,7 @@ from importlib import resources
 from pathlib import Path
 
 from stereonav.agents import Agent
+from stereonav.constants import VOXELS
 from stereonav.errors import CheckpointError
 
 SHIPPED_SNN = "snn_cpu.pt"
@@ -32,5 +33,9 @@ def make_agent(method: str, checkpoint: str | Path | None = None, resolution: tu
     path = Path(checkpoint) if checkpoint else shipped_checkpoint(method)
     if not path.is_file():
         raise CheckpointError(f"checkpoint not found: {path}")
-    model, config, _extra = load_checkpoint(path, expected_method=method)
-    return LearnedAgent.from_config(model, config)
+    model, _config, _extra = load_checkpoint(path, expected_method=method)
+    agent = LearnedAgent(model, model.config.camera, model.config.grid)
+    # what the evaluation loop must render for it (the gt-grid upper bound reads ground-truth voxels)
+    agent.needs = (VOXELS,) if agent.needs_voxels else ()
+    agent.resolution = model.config.camera.resolution
+    return agent

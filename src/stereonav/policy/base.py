@@ -106,12 +106,17 @@ class NavModel(nn.Module):
         """h_o (B, 256) from the observation (method-specific)."""
         raise NotImplementedError
 
+    def _act(self, h_o: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        if h_o.shape[0] != goal.shape[0]:
+            raise ValueError(f"batch sizes differ: {h_o.shape[0]} observations but {goal.shape[0]} goals")
+        return self.policy(h_o, goal)
+
     def predict_action(self, batch: dict) -> torch.Tensor:
         """(B, 2) actions from the observation; call under ``torch.inference_mode()`` and ``eval()``."""
-        return self.policy(self.obstacle_features(batch), self.goal(batch))
+        return self._act(self.obstacle_features(batch), self.goal(batch))
 
     def policy_loss(self, batch: dict, h_o: torch.Tensor) -> tuple[torch.Tensor, dict[str, float]]:
-        pred = self.policy(h_o, self.goal(batch))
+        pred = self._act(h_o, self.goal(batch))
         target = self.action(batch)
         if pred.shape[0] != target.shape[0]:
             raise ValueError(f"batch sizes differ: {pred.shape[0]} predictions vs {target.shape[0]} actions")

@@ -15,8 +15,10 @@ from stereonav import __version__
 from stereonav.configs import Preset, to_dict
 from stereonav.errors import CheckpointError, DatasetError
 
-# Entries of config.json that may differ between a run and its --resume.
+# Entries of config.json that may differ between a run and its --resume (they change speed or
+# display, not the numbers).
 _VOLATILE = ("world_size", "stereonav_version", "device")
+_VOLATILE_TRAIN = ("progress", "num_threads", "num_workers")
 
 
 def run_config(method: str, data: Path, preset: Preset, modular: bool, grid_n: int, world_size: int,
@@ -37,7 +39,23 @@ def run_config(method: str, data: Path, preset: Preset, modular: bool, grid_n: i
 
 def check_same_run(saved: dict, new: dict) -> None:
     """--resume must continue the same experiment: everything but the volatile entries must match."""
-    diffs = [k for k in sorted(set(saved) | set(new)) if k not in _VOLATILE and saved.get(k) != new.get(k)]
+
+    def strip(config: dict) -> dict:
+        config = json.loads(json.dumps(config))
+        for key in _VOLATILE:
+            config.pop(key, None)
+        for key in _VOLATILE_TRAIN:
+            config.get("preset", {}).get("train", {}).pop(key, None)
+        return config
+
+    def flat(config: dict, prefix: str = "") -> dict:
+        out = {}
+        for k, v in config.items():
+            out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) and v else {f"{prefix}{k}": v})
+        return out
+
+    saved, new = flat(strip(saved)), flat(strip(new))
+    diffs = [k for k in sorted(set(saved) | set(new)) if saved.get(k) != new.get(k)]
     if diffs:
         raise CheckpointError(
             "--resume with a different configuration than the saved run (differs in: "

@@ -1,0 +1,39 @@
+"""collect → train a few steps → eval → report, at smoke size, through the real command line."""
+
+import json
+import math
+import os
+import subprocess
+import sys
+
+import pytest
+
+RUNS = ["snn", "gt-grid", "sgbm"]
+
+
+@pytest.mark.slow
+def test_smoke_reproduction(tmp_path):
+    out = tmp_path / "repro"
+    env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    cmd = [sys.executable, "-m", "stereonav.cli.main", "reproduce", "--preset", "smoke", "--out", str(out),
+           "--only", *RUNS, "--skip-cost", "--no-progress"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-4000:]
+
+    report = out / "report"
+    for name in ("report.md", "results_table.md", "results_table.tex", "bars.png", "summary.json"):
+        assert (report / name).is_file(), name
+    summary = json.loads((report / "summary.json").read_text())
+    assert summary["checks"] == [] or summary["checks"] == {"problems": []} or not summary["checks"]
+    for method in ("snn", "gt-grid", "sgbm"):
+        recs = [json.loads(l) for l in (out / "eval" / method / "episodes.jsonl").read_text().splitlines()]
+        assert len(recs) == 13  # one fixed episode in each of the 13 scenes
+        for r in recs:
+            assert 0.0 <= r["spl"] <= 1.0 and r["navigation_error"] >= 0.0
+            assert r["spl"] <= float(r["success"]) + 1e-9
+            assert math.isfinite(r["path_length"])
+
+    # a second invocation finds every stage done and only rewrites the report
+    proc2 = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
+    assert proc2.returncode == 0, proc2.stderr[-4000:]
+    assert "stage 1/" in proc2.stderr and "done already" in proc2.stderr

@@ -1,0 +1,54 @@
+"""The evaluation loop: records, resume after an interruption, scene resolution, summary."""
+
+import json
+
+import pytest
+
+from stereonav.evaluation.runner import EPISODES_FILE, evaluate, read_records, resolve_scenes
+from stereonav.evaluation.summary import summarize
+from stereonav.expert import ExpertAgent
+
+RES = (64, 48)
+
+
+def test_resolve_scenes():
+    assert len(resolve_scenes(["seen"])) == 5
+    assert len(resolve_scenes(["novel"])) == 8
+    assert resolve_scenes(["all", "apartment_0"]) == resolve_scenes(["all"])
+    assert resolve_scenes(["procedural:office:7"]) == ["procedural:office:7"]
+
+
+def test_expert_evaluation_resumes_after_interruption(tmp_path):
+    out = tmp_path / "ev"
+    first = evaluate(ExpertAgent, "expert", ["apartment_3"], 1, out, resolution=RES, progress=False)
+    assert len(first) == 1 and first[0]["success"] and first[0]["collisions"] == 0
+    # simulate a kill in the middle of writing the second record: a torn last line
+    path = out / EPISODES_FILE
+    with open(path, "a") as f:
+        f.write('{"scene": "apartment_3", "episode_id": "001", "succ')
+    assert len(read_records(path)) == 1
+    calls = []
+
+    def counting_agent():
+        calls.append(1)
+        return ExpertAgent()
+
+    recs = evaluate(counting_agent, "expert", ["apartment_3"], 2, out, resolution=RES, progress=False)
+    assert [r["episode_id"] for r in recs] == ["000", "001"]  # 000 kept, only 001 run
+    lines = path.read_text().splitlines()
+    assert len(lines) == 2 and all(json.loads(l)["method"] == "expert" for l in lines)
+    assert recs[0] == first[0]
+    # nothing left to do: a third call runs no episode
+    again = evaluate(ExpertAgent, "expert", ["apartment_3"], 2, out, resolution=RES, progress=False)
+    assert len(again) == 2
+
+    s = summarize(recs)
+    assert s["seen"]["SR"]["mean"] == pytest.approx(1.0)
+    assert "novel" not in s and s["per_scene"]["apartment_3"]["SR"]["n"] == 2
+
+
+def test_procedural_scene_episodes_are_sampled_from_the_name(tmp_path):
+    recs = evaluate(ExpertAgent, "expert", ["procedural:cafe:11"], 2, tmp_path / "p", resolution=RES, progress=False)
+    recs2 = evaluate(ExpertAgent, "expert", ["procedural:cafe:11"], 2, tmp_path / "q", resolution=RES, progress=False)
+    assert [r["start"] for r in recs] == [r["start"] for r in recs2]
+    assert all(r["success"] for r in recs)
