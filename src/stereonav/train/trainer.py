@@ -169,8 +169,10 @@ def _train_loader(ds: Dataset, cfg: TrainConfig, dist: DistInfo, seed: int) -> D
     sampler = DistributedSampler(ds, num_replicas=dist.world_size, rank=dist.rank, shuffle=True, seed=seed,
                                  drop_last=False)
     per_rank = max(1, cfg.batch_size // dist.world_size)
+    # BatchNorm cannot train on a batch of one sample: drop a last batch of exactly one.
+    drop_single = per_rank > 1 and len(sampler) > 1 and len(sampler) % per_rank == 1
     return DataLoader(ds, batch_size=per_rank, sampler=sampler, num_workers=cfg.num_workers,
-                      pin_memory=dist.device.type == "cuda", generator=torch.Generator())
+                      pin_memory=dist.device.type == "cuda", generator=torch.Generator(), drop_last=drop_single)
 
 
 def _val_loader(ds: Dataset | None, cfg: TrainConfig, dist: DistInfo) -> DataLoader | None:

@@ -1,0 +1,39 @@
+"""The SNN checkpoint that ships in the package (the default of `stereonav demo` / `eval --method snn`)."""
+
+import numpy as np
+import pytest
+import torch
+
+from stereonav import constants as K
+from stereonav.errors import CheckpointError
+from stereonav.evaluation.agents import make_agent, shipped_checkpoint
+from stereonav.policy.checkpoint import load_checkpoint
+
+
+def test_shipped_snn_loads_with_weights_only_and_acts():
+    path = shipped_checkpoint("snn")
+    assert path.stat().st_size <= 20e6
+    payload = torch.load(path, map_location="cpu", weights_only=True)  # untrusted-input loading works
+    assert payload["method"] == "snn"
+    agent = make_agent("snn")
+    assert agent.camera.resolution == (336, 188) and agent.grid.n == 64
+    rng = np.random.default_rng(0)
+    obs = {
+        K.LEFT: rng.integers(0, 255, (188, 336, 3), dtype=np.uint8),
+        K.RIGHT: rng.integers(0, 255, (188, 336, 3), dtype=np.uint8),
+        K.GOAL: np.array([3.0, 1.0, 0.0], np.float32),
+    }
+    a = agent.act(obs, {})
+    assert a.shape == (2,) and np.all(np.isfinite(a))
+    assert 0.0 <= a[0] <= 0.5 and -1.0 <= a[1] <= 1.0
+    with pytest.raises(ValueError, match="shape"):
+        agent.act({**obs, K.LEFT: obs[K.LEFT][:100]}, {})
+
+
+def test_shipped_checkpoint_is_refused_as_another_model():
+    with pytest.raises(CheckpointError, match="snn"):
+        load_checkpoint(shipped_checkpoint("snn"), expected_method="gt-grid")
+    with pytest.raises(CheckpointError, match="16"):
+        load_checkpoint(shipped_checkpoint("snn"), expected_grid=16)
+    with pytest.raises(CheckpointError, match="no checkpoint ships"):
+        shipped_checkpoint("resnet")
