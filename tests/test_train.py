@@ -207,12 +207,21 @@ class _Recording(Dataset):
 
 
 def test_frame_stride_rotates_so_stride_epochs_see_every_frame_once(tmp_path):
-    train, val = _Recording(ToyData(25, seed=1)), ToyData(8, seed=2)
+    train, val = _Recording(ToyData(23, seed=1)), ToyData(8, seed=2)
     cfg = TrainConfig(batch_size=4, frame_stride=3, progress=False)
     torch.manual_seed(0)
     summary = fit(ToyModel(), toy_stages((3, 0, 0)), lambda stage: (train, val), cfg, tmp_path)
-    assert sorted(train.seen) == list(range(25))
-    assert [r["train_samples"] for r in summary["history"]] == [9, 8, 8]
+    assert sorted(train.seen) == list(range(23))
+    assert [r["train_samples"] for r in summary["history"]] == [8, 8, 7]
+
+
+def test_a_last_batch_of_one_sample_is_dropped(tmp_path):
+    # BatchNorm cannot train on one sample: 9 samples in batches of 4 train on 8
+    train, val = _Recording(ToyData(9, seed=1)), ToyData(8, seed=2)
+    cfg = TrainConfig(batch_size=4, progress=False)
+    torch.manual_seed(0)
+    fit(ToyModel(), toy_stages((1, 0, 0)), lambda stage: (train, val), cfg, tmp_path)
+    assert len(train.seen) == 8 and len(set(train.seen)) == 8
 
 
 def test_refuses_to_overwrite_a_run_and_checks_the_plan(tmp_path):

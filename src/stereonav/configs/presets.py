@@ -126,7 +126,8 @@ def _smoke() -> Preset:
         description="tests and CI: a handful of frames at 96×54, one epoch per stage; runs in seconds",
         data=DataConfig(resolution=(96, 54), episodes_per_scene=1, max_steps=150),  # the expert needs up to ~130 steps
         train=TrainConfig(
-            perception_epochs=1, policy_epochs=1, joint_epochs=1, depth_epochs=1, batch_size=4, progress=False
+            perception_epochs=1, policy_epochs=1, joint_epochs=1, depth_epochs=1, batch_size=4, progress=False,
+            frame_stride=4, num_threads=1,  # tiny tensors: one thread, and never stalls beside another job
         ),
         eval=EvalConfig(episodes_per_scene=1, max_steps=40),
     )
