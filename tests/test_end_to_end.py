@@ -24,7 +24,7 @@ def test_smoke_reproduction(tmp_path):
     for name in ("report.md", "results_table.md", "results_table.tex", "bars.png", "summary.json"):
         assert (report / name).is_file(), name
     summary = json.loads((report / "summary.json").read_text())
-    assert summary["checks"] == [] or summary["checks"] == {"problems": []} or not summary["checks"]
+    assert summary["checks"] == {"ok": True, "problems": []}  # SR, SPL in [0, 1], NE >= 0, SPL <= SR
     for method in ("snn", "gt-grid", "sgbm"):
         recs = [json.loads(l) for l in (out / "eval" / method / "episodes.jsonl").read_text().splitlines()]
         assert len(recs) == 13  # one fixed episode in each of the 13 scenes

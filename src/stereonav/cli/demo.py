@@ -52,7 +52,11 @@ def _map_view(occ, trajectory, goal, size: int):
     cv2.circle(img, px(goal), 5, (220, 40, 40), -1)
     cv2.circle(img, tuple(pts[-1]), 4, (20, 160, 20), -1)
     scale = size / max(img.shape[:2])
-    return cv2.resize(img, (int(img.shape[1] * scale), int(img.shape[0] * scale)), interpolation=cv2.INTER_NEAREST)
+    img = cv2.resize(img, (int(img.shape[1] * scale), int(img.shape[0] * scale)), interpolation=cv2.INTER_NEAREST)
+    canvas = np.full((size, size, 3), 255, np.uint8)  # letterboxed: every frame of the GIF has one size
+    y0, x0 = (size - img.shape[0]) // 2, (size - img.shape[1]) // 2
+    canvas[y0:y0 + img.shape[0], x0:x0 + img.shape[1]] = img
+    return canvas
 
 
 def _compose(left, vox, mp, caption: str):

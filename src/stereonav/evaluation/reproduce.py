@@ -81,11 +81,12 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] = RUNS, workers
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     state = _state(out)
-    if state.get("preset") not in (None, to_dict(preset)):
+    resolved = json.loads(json.dumps(to_dict(preset)))  # as saved: tuples become lists
+    if state.get("preset") not in (None, resolved):
         from stereonav.errors import StereoNavError
 
         raise StereoNavError(f"{out} holds a reproduction with another preset; use a new --out")
-    state["preset"] = to_dict(preset)
+    state["preset"] = resolved
     stages = ["collect"] + [f"train:{r.name}" for r in runs] + [f"eval:{r.name}" for r in runs] + ["cost", "report"]
     total = len(stages)
 
