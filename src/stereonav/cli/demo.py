@@ -83,6 +83,7 @@ def run(args: argparse.Namespace) -> int:
     from stereonav.envs import PointNavEnv
     from stereonav.envs.episodes import episodes_for_scene
     from stereonav.evaluation.agents import make_agent
+    from stereonav.evaluation.runner import run_episode
     from stereonav.evaluation.report import plot_scene_trajectories
     from stereonav.evaluation.summary import format_summary, summarize
     from stereonav.sim.scenes import get_scene
@@ -97,33 +98,20 @@ def run(args: argparse.Namespace) -> int:
         for scene in args.scenes:
             env = PointNavEnv(scene=scene, resolution=camera.resolution, world=world, max_steps=args.max_steps)
             for ep in episodes_for_scene(scene, args.episodes_per_scene, world=world):
-                obs, info = env.reset(options={"episode": ep})
-                agent.reset(info)
-                traj = [info["pose"].tolist()]
-                step = 0
-                while True:
-                    if not args.no_animation and step % args.frame_stride == 0:
-                        with torch.inference_mode():
-                            b = agent.batch(obs)
-                            prob = agent.model.predict_voxels(b, only_finest=True)
-                            prob = prob[max(prob)] if isinstance(prob, dict) else prob
-                        vox = _voxel_top_view(prob[0].float().numpy(), camera.height)
-                        mp = _map_view(env.occupancy_map, traj, ep.goal, 2 * camera.height)
-                        caption = f"{scene} ep {ep.episode_id}  step {step}  d={info['distance_to_goal']:.2f} m   left | predicted voxels (top) | map"
-                        frames.append(_compose(obs[K.LEFT], vox, mp, caption))
-                    obs, _, term, trunc, info = env.step(agent.act(obs, info))
-                    traj.append([float(v) for v in info["pose"]])
-                    step += 1
-                    if term or trunc:
-                        break
-                rec = {
-                    "method": "snn", "scene": scene, "split": get_scene(scene).split, "episode_id": ep.episode_id,
-                    "success": bool(info["success"]), "spl": float(info["spl"]),
-                    "navigation_error": float(info["navigation_error"]), "collisions": int(info["collisions"]),
-                    "path_length": float(info["path_length"]), "steps": int(info["steps"]),
-                    "geodesic_distance": ep.geodesic_distance, "start": list(ep.start), "goal": list(ep.goal),
-                    "trajectory": traj,
-                }
+                def capture(step, obs, info, traj, scene=scene, ep=ep, env=env):
+                    if args.no_animation or step % args.frame_stride:
+                        return
+                    with torch.inference_mode():
+                        prob = agent.model.predict_voxels(agent.batch(obs), only_finest=True)
+                        prob = prob[max(prob)] if isinstance(prob, dict) else prob
+                    vox = _voxel_top_view(prob[0].float().numpy(), camera.height)
+                    mp = _map_view(env.occupancy_map, traj, ep.goal, 2 * camera.height)
+                    caption = (f"{scene} ep {ep.episode_id}  step {step}  d={info['distance_to_goal']:.2f} m"
+                               "   left | predicted voxels (top) | map")
+                    frames.append(_compose(obs[K.LEFT], vox, mp, caption))
+
+                rec = run_episode(env, agent, ep, on_step=capture)
+                rec.update(method="snn", split=get_scene(scene).split)
                 records.append(rec)
                 print(f"{scene} episode {ep.episode_id}: {'success' if rec['success'] else 'failure'} "
                       f"after {rec['steps']} steps, SPL {rec['spl']:.2f}, NE {rec['navigation_error']:.2f} m", flush=True)

@@ -63,7 +63,9 @@ def _rewrite_clean(path: Path, records: list[dict]) -> None:
     os.replace(tmp, path)
 
 
-def run_episode(env, agent: Agent, episode, record_trajectory: bool = True) -> dict:
+def run_episode(env, agent: Agent, episode, record_trajectory: bool = True,
+                on_step: Callable[[int, dict, dict, list], None] | None = None) -> dict:
+    """One episode; ``on_step(step, obs, info, trajectory)`` is called before each action (e.g. the demo's frames)."""
     t0 = time.perf_counter()
     obs, info = env.reset(options={"episode": episode})
     reset_info = dict(info)
@@ -71,8 +73,12 @@ def run_episode(env, agent: Agent, episode, record_trajectory: bool = True) -> d
         reset_info["occupancy_map"] = env.occupancy_map
     agent.reset(reset_info)
     trajectory = [info["pose"].tolist()]
+    step = 0
     while True:
+        if on_step is not None:
+            on_step(step, obs, info, trajectory)
         action = agent.act(obs, info)
+        step += 1
         obs, _, terminated, truncated, info = env.step(action)
         if record_trajectory:
             trajectory.append([round(float(v), 4) for v in info["pose"]])
