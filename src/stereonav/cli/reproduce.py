@@ -13,6 +13,8 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--only", nargs="+", default=None, metavar="RUN",
                    help="train/evaluate only these runs (snn, gt-grid, resnet, mono-depth, stereo-depth, sgbm, "
                         "snn-no-modular, gt-grid-16, gt-grid-4)")
+    p.add_argument("--threads", type=int, default=None,
+                   help="torch threads per process (speed only; 1 when two reproductions share the cores)")
     p.add_argument("--skip-cost", action="store_true", help="skip the computation-cost benchmark")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
 
@@ -29,6 +31,6 @@ def run(args: argparse.Namespace) -> int:
             raise StereoNavError(f"unknown run(s) {', '.join(bad)}; choose from {', '.join(sorted(known))}")
         runs = tuple(r for r in RUNS if r.name in args.only)
     paths = reproduce(args.preset, args.out, runs=runs, workers=args.workers, progress=not args.no_progress,
-                      skip_cost=args.skip_cost)
+                      skip_cost=args.skip_cost, threads=args.threads)
     print(f"report written: {paths.get('report')}")
     return 0

@@ -60,6 +60,12 @@ def _state(out: Path) -> dict:
 
 
 def _mark(out: Path, state: dict, stage: str) -> None:
+    # Re-read first: two ``reproduce --only`` processes may share one OUT (one per core), and
+    # neither may drop the stages the other finished.
+    on_disk = _state(out)
+    for done in on_disk.get("done", []):
+        if done not in state["done"]:
+            state["done"].append(done)
     if stage not in state["done"]:
         state["done"].append(stage)
     tmp = out / "reproduce.json.tmp"
@@ -68,7 +74,13 @@ def _mark(out: Path, state: dict, stage: str) -> None:
 
 
 def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] = RUNS, workers: int = 2,
-              progress: bool = True, skip_cost: bool = False) -> dict:
+              progress: bool = True, skip_cost: bool = False, threads: int | None = None) -> dict:
+    """Run (or continue) the reproduction in ``out``; returns the report's paths.
+
+    Each run is trained and then evaluated before the next one starts, so an interrupted
+    reproduction already holds complete rows. ``threads`` overrides the preset's torch threads
+    (speed only, never the numbers: a resumed reproduction may change it).
+    """
     from stereonav.configs import get_preset, to_dict
     from stereonav.datasets.collect import CollectConfig, collect
     from stereonav.evaluation.agents import make_agent
@@ -87,7 +99,14 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] = RUNS, workers
 
         raise StereoNavError(f"{out} holds a reproduction with another preset; use a new --out")
     state["preset"] = resolved
-    stages = ["collect"] + [f"train:{r.name}" for r in runs] + [f"eval:{r.name}" for r in runs] + ["cost", "report"]
+    if not progress:
+        preset = preset.replace(train={"progress": False})
+    if threads is not None:
+        import torch
+
+        preset = preset.replace(train={"num_threads": threads})
+        torch.set_num_threads(threads)  # the evaluation's too, when training is done already
+    stages = ["collect"] + [s for r in runs for s in (f"train:{r.name}", f"eval:{r.name}")] + ["cost", "report"]
     total = len(stages)
 
     def step(stage: str) -> bool:
@@ -107,16 +126,14 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] = RUNS, workers
         collect(data, cfg, workers=workers, resume=(data / "meta.json").exists(), progress=progress)
         _mark(out, state, "collect")
 
+    scenes = resolve_scenes(["seen", "novel"])
+    n_eval = preset.eval.episodes_per_scene
     for r in runs:
         if step(f"train:{r.name}"):
             run_dir = out / "train" / r.name
             train_method(method=r.method, data=data, out=run_dir, preset=preset, modular=r.modular, grid_n=r.grid_n,
                          resume=(run_dir / "config.json").exists())
             _mark(out, state, f"train:{r.name}")
-
-    scenes = resolve_scenes(["seen", "novel"])
-    n_eval = preset.eval.episodes_per_scene
-    for r in runs:
         if step(f"eval:{r.name}"):
             agent = make_agent(r.method, out / "train" / r.name / "model.pt")
             evaluate(lambda: agent, r.report_as or r.name, scenes, n_eval, out / "eval" / r.name,
@@ -125,13 +142,15 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] = RUNS, workers
             _mark(out, state, f"eval:{r.name}")
 
     cost_path = out / "cost.json"
-    if step("cost"):
-        cost = {}
-        if not skip_cost:
-            from stereonav.bench.models import run as bench_models
+    if skip_cost:
+        _say(f"stage {stages.index('cost') + 1}/{total} cost: skipped (--skip-cost); the report has no cost table")
+    elif step("cost"):
+        from stereonav.bench.models import run as bench_models
 
-            cost = bench_models(quick=preset_name == "smoke")
-        cost_path.write_text(json.dumps(cost, indent=1, default=float) + "\n")
+        cost = bench_models(quick=preset_name == "smoke")
+        tmp = cost_path.with_name("cost.json.tmp")
+        tmp.write_text(json.dumps(cost, indent=1, default=float) + "\n")
+        tmp.replace(cost_path)
         _mark(out, state, "cost")
 
     # the report is cheap: always rewritten from what is on disk
