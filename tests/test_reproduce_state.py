@@ -27,3 +27,21 @@ def test_run_names_are_unique_and_main_table_methods_reported():
     names = [r.name for r in RUNS]
     assert len(names) == len(set(names))
     assert {r.report_as for r in RUNS if r.report_as} == {"snn", "gt-grid", "resnet", "mono-depth", "stereo-depth", "sgbm"}
+
+
+def test_cost_table_from_bench_rows_feeds_the_report():
+    from stereonav.evaluation.report import cost_table_markdown
+    from stereonav.evaluation.reproduce import _cost_table
+
+    bench = {"threads": 2, "load_average_start": [0.5], "load_average_end": [0.7], "rows": [
+        {"method": "snn", "resolution": "336x188", "params_m": 1.15, "macs_g": 4.0,
+         "latency": {"fp32": {"median_ms": 50.0}, "bf16": {"median_ms": 40.0}, "opt_bf16": {"median_ms": 25.0}}},
+        {"method": "sgbm", "resolution": "336x188", "params_m": 0.2, "macs_g": None, "latency": {"fp32": {"median_ms": 20.0}}},
+    ]}
+    table = _cost_table(bench)
+    assert table["snn"] == {"params": 1_150_000, "macs": {"336x188": 4_000_000_000},
+                            "hz": {"336x188": {"fp32": 20.0, "opt_bf16": 40.0}}}
+    assert table["sgbm"]["macs"] == {} and table["sgbm"]["hz"] == {"336x188": {"fp32": 50.0}}
+    md = cost_table_markdown(table)
+    assert "1.15M" in md and "4.00G" in md and "40.0" in md and "torch threads" in md
+    assert _cost_table({}) is None and _cost_table(None) is None

@@ -147,7 +147,7 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] = RUNS, workers
     elif step("cost"):
         from stereonav.bench.models import run as bench_models
 
-        cost = bench_models(quick=preset_name == "smoke")
+        cost = bench_models(quick=preset_name != "paper")  # cpu: 336×188 only, 3 repeats
         tmp = cost_path.with_name("cost.json.tmp")
         tmp.write_text(json.dumps(cost, indent=1, default=float) + "\n")
         tmp.replace(cost_path)
@@ -175,10 +175,31 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] = RUNS, workers
     return {k: str(v) for k, v in paths.items() if not isinstance(v, dict)}
 
 
+COST_VARIANTS = ("fp32", "opt_bf16")
+"""The latency variants of ``bench --models`` that the report's cost table shows (eager fp32, and
+the optimised bf16 path that ``stereonav eval`` runs)."""
+
+
 def _cost_table(bench: dict | None) -> dict | None:
-    """``stereonav bench --models`` results → the report's cost-table input."""
-    if not bench:
+    """``stereonav bench --models`` results → the report's cost-table input.
+
+    ``{"rows": [{"method", "resolution", "params_m", "macs_g", "latency": {variant: {"median_ms"}}}]}``
+    becomes ``{method: {"params": int, "macs": {res: int}, "hz": {res: {variant: Hz}}}}`` plus
+    ``_``-notes on the machine (threads, load average), which the report prints under the table.
+    """
+    if not bench or not bench.get("rows"):
         return None
-    if "methods" in bench and isinstance(bench["methods"], dict):
-        return bench["methods"]
-    return bench
+    table: dict = {}
+    for row in bench["rows"]:
+        entry = table.setdefault(row["method"], {"params": None, "macs": {}, "hz": {}})
+        entry["params"] = int(round(row["params_m"] * 1e6))
+        res = row["resolution"]
+        if row.get("macs_g") is not None:
+            entry["macs"][res] = int(round(row["macs_g"] * 1e9))
+        hz = {v: 1000.0 / lat["median_ms"] for v, lat in (row.get("latency") or {}).items()
+              if v in COST_VARIANTS and lat.get("median_ms")}
+        if hz:
+            entry["hz"][res] = hz
+    table["_machine"] = (f"{bench.get('threads', '?')} torch threads; load average "
+                         f"{bench.get('load_average_start')} at the start, {bench.get('load_average_end')} at the end")
+    return table
