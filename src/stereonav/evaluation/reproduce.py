@@ -153,19 +153,20 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] = RUNS, workers
         tmp.replace(cost_path)
         _mark(out, state, "cost")
 
-    # the report is cheap: always rewritten from what is on disk
+    # The report is cheap: always rewritten from every finished evaluation on disk, including
+    # those of other ``--only`` processes sharing this OUT (unfinished ones are left out).
     _say(f"stage {total}/{total} report ...")
-    records = {r.report_as: read_records(out / "eval" / r.name / "episodes.jsonl") for r in runs if r.report_as}
-    records = {m: recs for m, recs in records.items() if recs}
+    finished = set(_state(out).get("done", [])) | set(state["done"])
 
     def recs(name: str):
-        return read_records(out / "eval" / name / "episodes.jsonl")
+        return read_records(out / "eval" / name / "episodes.jsonl") if f"eval:{name}" in finished else []
 
-    names = {r.name for r in runs}
+    records = {r.report_as: recs(r.name) for r in RUNS if r.report_as}
+    records = {m: rs for m, rs in records.items() if rs}
     ablations = {}
-    if "snn-no-modular" in names:
+    if recs("snn-no-modular"):
         ablations["modular"] = {"with": records.get("snn", []), "without": recs("snn-no-modular")}
-    if {"gt-grid-16", "gt-grid-4"} & names:
+    if recs("gt-grid-16") or recs("gt-grid-4"):
         ablations["grid_size"] = {64: records.get("gt-grid", []), 16: recs("gt-grid-16"), 4: recs("gt-grid-4")}
     cost = json.loads(cost_path.read_text()) if cost_path.exists() else None
     paths = write_report(records, out / "report", cost_table=_cost_table(cost), ablations=ablations,
