@@ -143,3 +143,26 @@ def test_every_planned_stage_gets_the_keys_its_model_reads(method):
         with torch.no_grad():
             loss, logs = model(batch)
         assert torch.isfinite(loss), (method, stage.name)
+
+
+def test_resnet_weights_flag_is_recorded_and_checked(tmp_path):
+    import argparse
+
+    import torchvision
+
+    from stereonav.cli.train import configure, resolve_preset
+
+    parser = argparse.ArgumentParser()
+    configure(parser)
+    weights = tmp_path / "r18.pth"
+    import torch
+
+    torch.save(torchvision.models.resnet18().state_dict(), weights)
+    args = parser.parse_args(["--method", "resnet", "--data", "d", "--out", "o", "--resnet-weights", str(weights)])
+    assert resolve_preset(args).model.options["resnet_weights"] == str(weights.resolve())
+    with pytest.raises(SystemExit, match="no such file"):
+        resolve_preset(parser.parse_args(["--method", "resnet", "--data", "d", "--out", "o",
+                                          "--resnet-weights", str(tmp_path / "missing.pth")]))
+    with pytest.raises(SystemExit, match="for --method resnet"):
+        resolve_preset(parser.parse_args(["--method", "snn", "--data", "d", "--out", "o",
+                                          "--resnet-weights", str(weights)]))

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 
 def _stage_epochs(text: str) -> tuple[str, int]:
@@ -56,6 +57,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--num-workers", type=int, default=None, help="DataLoader workers (default: the preset's)")
     p.add_argument("--model-option", type=_key_value, action="append", default=[], metavar="KEY=VALUE",
                    help="a field of the method's model config (e.g. resnet_weights=/path/r18.pth); repeatable")
+    p.add_argument("--resnet-weights", type=Path, default=None, metavar="PATH",
+                   help="resnet: a local torchvision ImageNet ResNet-18 state dict (none can be downloaded "
+                        "here); the same as --model-option resnet_weights=PATH")
     p.add_argument("--device", default="auto", choices=("auto", "cpu", "cuda"), help="where to train")
     p.add_argument("--stop-after", type=int, default=None, metavar="N",
                    help="stop after N epochs in this invocation (resumable with --resume)")
@@ -82,8 +86,15 @@ def resolve_preset(args: argparse.Namespace):
     if not args.progress:
         train["progress"] = False
     model = {"grid_n": args.grid}
-    if args.model_option:
-        model["options"] = {**preset.model.options, **dict(args.model_option)}
+    options = dict(args.model_option)
+    if args.resnet_weights is not None:
+        if args.method != "resnet":
+            raise SystemExit(f"stereonav train: --resnet-weights is for --method resnet, not {args.method!r}")
+        if not args.resnet_weights.is_file():
+            raise SystemExit(f"stereonav train: --resnet-weights: no such file {args.resnet_weights}")
+        options["resnet_weights"] = str(args.resnet_weights.resolve())
+    if options:
+        model["options"] = {**preset.model.options, **options}
     return preset.replace(train=train, model=model)
 
 
