@@ -32,3 +32,19 @@ def test_run_measures_fp32_and_bf16_and_formats_a_table():
     assert "error" in missing
     table = bench.format_table(r)
     assert "| gt-grid | policy | 4 |" in table and "unavailable" in table
+
+
+def test_methods_filter_keeps_only_those_cases(monkeypatch):
+    seen = []
+    monkeypatch.setattr(bench, "measure_case", lambda m, s, b, steps: seen.append((m, s)) or {"method": m, "stage": s})
+    bench.run(quick=False, methods=("gt-grid",))
+    assert seen == [("gt-grid", "policy")]
+
+
+def test_bench_cli_rejects_an_unknown_method():
+    import pytest
+
+    from stereonav.cli.main import main
+
+    with pytest.raises(SystemExit, match="unknown method"):
+        main(["bench", "--models", "--methods", "no-such"])

@@ -99,11 +99,13 @@ def measure_case(method: str, stage: str, batch_size: int, steps: int, warmup: i
             "fp32_losses": losses[False], "bf16_losses": losses[True]}
 
 
-def run(quick: bool = False, cases=None) -> dict:
-    """Every case in fp32 and bf16; ``speedup`` is bf16 samples/s over fp32's."""
+def run(quick: bool = False, cases=None, methods=None) -> dict:
+    """Every case in fp32 and bf16; ``speedup`` is bf16 samples/s over fp32's. ``methods``: only those."""
     import torch
 
     cases = cases or (DEFAULT_CASES if quick else DEFAULT_CASES + EXTRA_CASES)
+    if methods:
+        cases = tuple(c for c in cases if c[0] in methods)
     import sys
 
     steps = 2 if quick else 3

@@ -17,6 +17,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     for s in SUITES:
         p.add_argument(f"--{s}", action="store_true", help=f"run the {s} benchmarks (default: sim, env, dataset)")
     p.add_argument("--all", action="store_true", help="run every suite")
+    p.add_argument("--methods", nargs="+", default=None, metavar="METHOD",
+                   help="models / train suites: only these methods (snn, gt-grid, resnet, mono-depth, "
+                        "stereo-depth, sgbm); stereo-depth at 672×376 alone takes minutes on 2 cores")
 
 
 def machine_info() -> dict:
@@ -35,6 +38,12 @@ def machine_info() -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.methods:
+        from stereonav.bench.models import METHODS
+
+        unknown = [m for m in args.methods if m not in METHODS]
+        if unknown:
+            raise SystemExit(f"stereonav bench: unknown method(s) {', '.join(unknown)}; choose from {', '.join(METHODS)}")
     chosen = [s for s in SUITES if getattr(args, s) or args.all]
     if not chosen:
         chosen = ["sim", "env", "dataset"]
@@ -43,7 +52,10 @@ def run(args: argparse.Namespace) -> int:
     for s in chosen:
         mod = importlib.import_module(f"stereonav.bench.{s}")
         print(f"[bench] {s} ...", file=sys.stderr, flush=True)
-        results[s] = mod.run(quick=args.quick)
+        kwargs = {}
+        if args.methods and s in ("models", "train"):
+            kwargs = {"methods": tuple(args.methods)}
+        results[s] = mod.run(quick=args.quick, **kwargs)
         if not args.json:
             print(f"\n## {s}\n", file=log)
             print(mod.format_table(results[s]), file=log)
