@@ -77,7 +77,8 @@ def test_detours_through_the_gap_in_a_wall():
     assert r["path_length"] + r["final_distance"] <= 1.1 * r["geodesic_distance"]
 
 
-def test_random_rooms_with_doorways():
+@pytest.mark.parametrize("controller", ["proportional", "pursuit"])
+def test_random_rooms_with_doorways(controller):
     n, efficiency = 10, []
     for seed in range(n):
         occ = rooms_map(500 + seed)
@@ -87,7 +88,8 @@ def test_random_rooms_with_doorways():
             geo = geodesic_distance(occ, start, goal)
             if 2.0 <= geo <= 10.0:
                 break
-        r = rollout_on_map(ExpertAgent(), occ, (*start, rng.uniform(-math.pi, math.pi)), goal, geodesic=geo)
+        r = rollout_on_map(ExpertAgent(ExpertConfig(controller=controller)), occ,
+                           (*start, rng.uniform(-math.pi, math.pi)), goal, geodesic=geo)
         check_clean_success(r)
         assert r["spl"] >= 0.9
         efficiency.append((r["path_length"] + r["final_distance"]) / geo)  # SPL caps at 1: also check p itself
@@ -176,3 +178,37 @@ def test_regression_pinned_next_to_a_box_in_a_one_cell_gap():
     r = rollout_on_map(agent, occ, (*start, rng.uniform(-math.pi, math.pi)), goal, geodesic=geo)
     check_clean_success(r)
     assert agent.safety_stops > 0  # the situation really arose: the pursuit step was refused at least once
+
+
+def _act_at(agent, pose):
+    return agent.act({}, {"pose": np.asarray(pose, dtype=float)})
+
+
+def test_proportional_controller_is_memoryless_and_continuous_in_the_heading_error():
+    occ = empty_map(8.0, 5.0)
+    goal = np.array([7.0, 2.5])
+    agent = ExpertAgent()  # the default: proportional
+    assert agent.config.controller == "proportional"
+    agent.reset({"occupancy_map": occ, "pose": np.array([1.0, 2.5, 0.0]), "goal_xy": goal})
+    cfg = agent.config
+    # the same pose gives the same action whatever came before (the pursuit expert's hysteresis does not)
+    a1 = _act_at(agent, (1.0, 2.5, 0.5))
+    _act_at(agent, (1.0, 2.5, math.pi))
+    np.testing.assert_array_equal(a1, _act_at(agent, (1.0, 2.5, 0.5)))
+    # heading error α = -yaw on this straight path: v = v_max (1 - |α| / stop_angle), ω = clip(k α)
+    for yaw in (0.0, 0.2, 0.5, -0.8, 1.2, 2.5):
+        v, w = _act_at(agent, (1.0, 2.5, yaw))
+        alpha = -yaw
+        assert v == pytest.approx(ROBOT.v_max * max(0.0, 1.0 - abs(alpha) / cfg.stop_angle), abs=1e-5)
+        assert w == pytest.approx(float(np.clip(cfg.heading_gain * alpha, -ROBOT.w_max, ROBOT.w_max)), abs=1e-5)
+
+
+def test_pursuit_controller_keeps_turning_until_the_exit_angle():
+    occ = empty_map(8.0, 5.0)
+    agent = ExpertAgent(ExpertConfig(controller="pursuit"))
+    agent.reset({"occupancy_map": occ, "pose": np.array([1.0, 2.5, 0.0]), "goal_xy": np.array([7.0, 2.5])})
+    assert _act_at(agent, (1.0, 2.5, 0.5))[0] > 0  # 29° < 45°: drives
+    assert _act_at(agent, (1.0, 2.5, 1.0))[0] == 0  # 57° > 45°: turns in place ...
+    assert _act_at(agent, (1.0, 2.5, 0.5))[0] == 0  # ... and still at 29° (> 15°): hysteresis
+    with pytest.raises(ValueError, match="controller"):
+        ExpertConfig(controller="pid")

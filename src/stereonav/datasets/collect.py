@@ -52,6 +52,10 @@ class CollectConfig:
     grid_n: int = 64
     agent: str = "stereonav.expert:ExpertAgent"
     """Import path ``module:Class`` of the privileged agent that drives (the expert by default)."""
+    expert_controller: str = "proportional"
+    """The expert's controller (``ExpertConfig.controller``): ``proportional`` (memoryless, the
+    default) or ``pursuit`` (turn-in-place hysteresis; datasets whose meta.json lacks this field
+    were made with it)."""
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -185,6 +189,17 @@ def _make_agent(path: str):
     return cls()
 
 
+def _make_collection_agent(cfg: dict):
+    agent = _make_agent(cfg["agent"])
+    from stereonav.expert import ExpertAgent
+
+    if isinstance(agent, ExpertAgent):
+        from stereonav.expert.agent import ExpertConfig
+
+        agent = type(agent)(ExpertConfig(controller=cfg.get("expert_controller", "proportional")))
+    return agent
+
+
 def collect_episode(scene: str, index: int) -> dict:
     """Run the expert on episode ``index`` of ``scene`` and write it. Runs inside a worker process."""
     from stereonav.datasets.writer import EpisodeWriter
@@ -201,7 +216,7 @@ def collect_episode(scene: str, index: int) -> dict:
     last_reason = ""
     for attempt in range(MAX_ATTEMPTS):
         episode = sample_demo_episode(scene, occ, cfg["seed"], index, attempt, _WORKER["eval_sg"][scene])
-        agent = _make_agent(cfg["agent"])
+        agent = _make_collection_agent(cfg)
         obs, info = env.reset(options={"episode": episode})
         info = dict(info, occupancy_map=occ)
         try:
@@ -286,7 +301,8 @@ def prepare_output(out: Path, config: CollectConfig, resume: bool) -> tuple[set[
         if not resume:
             raise DatasetError(f"{out} already holds a dataset: pass --resume to continue it, or choose another --out")
         meta = read_meta(out)
-        old = meta.get("config", {})
+        old = dict(meta.get("config", {}))
+        old.setdefault("expert_controller", "pursuit")  # made before the field existed
         old_identity = {k: old.get(k) for k in config.identity()}
         if old_identity != config.identity():
             diff = {k: (old_identity[k], v) for k, v in config.identity().items() if old_identity[k] != v}

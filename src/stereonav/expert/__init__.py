@@ -1,4 +1,4 @@
-"""The privileged expert (A* on the global map + pure-pursuit follower) and a kinematic rollout on a map."""
+"""The privileged expert (A* on the global map + a path-following controller) and a kinematic rollout on a map."""
 
 from stereonav.expert.agent import ExpertAgent, ExpertConfig
 from stereonav.expert.rollout import rollout_on_map

@@ -1,4 +1,4 @@
-"""The privileged expert: A* on the scene's global map, then a pure-pursuit path follower.
+"""The privileged expert: A* on the scene's global map, then a path follower (proportional or pure pursuit).
 
 It is the teacher whose actions the learned policies clone, so besides reaching the goal it
 should act *smoothly and predictably* from what the robot could see: one consistent rule for
@@ -18,7 +18,10 @@ Per step (``act``):
 3. the target is the path point ``lookahead`` metres ahead of the projection, pulled back until
    the robot can see it on the map inflated by ``robot.radius + los_margin`` (so the follower
    never aims across an obstacle corner);
-4. heading error α to the target: above ``turn_in_place_angle`` turn in place (v = 0) until it is
+4. heading error α to the target → ``(v, ω)``. ``controller="proportional"`` (default):
+   ω = clip(heading_gain·α), v = v_max·(1 − |α|/stop_angle)⁺, slowed near the goal: memoryless
+   and continuous, so a Markov policy can clone it (docs/expert.md says why it replaced the
+   other). ``controller="pursuit"``: above ``turn_in_place_angle`` turn in place (v = 0) until it is
    below ``turn_exit_angle`` (hysteresis avoids dithering); otherwise pure pursuit, curvature
    κ = 2 sin α / D (D = distance to the target), v = v_max scaled down linearly inside
    ``slowdown_distance`` of the goal (not below ``min_speed``), ω = v κ, and v reduced when
@@ -76,6 +79,17 @@ class ExpertConfig:
     """Metres: how far a blocked start or goal may be moved onto the nearest free cell for planning."""
     safety_margin: float = 0.0
     """Metres added to the radius in the one-step footprint safety check (0 = exactly the collision rule)."""
+    controller: str = "proportional"
+    """How the heading error α to the target becomes ``(v, ω)``. ``"proportional"`` (default, the
+    paper's "PD controller" with the D term at 0): ω = clip(``heading_gain``·α), v falls linearly
+    from v_max at α = 0 to 0 at ``stop_angle``; a function of the current pose alone, hence
+    learnable by a Markov policy. ``"pursuit"``: turn in place above ``turn_in_place_angle``
+    until below ``turn_exit_angle`` (hysteresis: the action depends on the past), else pure
+    pursuit at v_max (the expert of the first datasets)."""
+    heading_gain: float = 2.0
+    """1/s: ω = heading_gain · α before clipping to ±ω_max (proportional controller)."""
+    stop_angle: float = math.radians(60.0)
+    """Radians: the proportional controller's speed is v_max·(1 − |α|/stop_angle), 0 beyond it."""
 
     def __post_init__(self) -> None:
         for name in ("stop_distance", "lookahead", "slowdown_distance", "replan_distance"):
@@ -83,6 +97,10 @@ class ExpertConfig:
                 raise ValueError(f"ExpertConfig.{name} must be > 0, got {getattr(self, name)}")
         if not 0 < self.turn_exit_angle <= self.turn_in_place_angle <= math.pi:
             raise ValueError("ExpertConfig needs 0 < turn_exit_angle <= turn_in_place_angle <= π")
+        if self.controller not in ("proportional", "pursuit"):
+            raise ValueError(f"ExpertConfig.controller must be 'proportional' or 'pursuit', got {self.controller!r}")
+        if not (self.heading_gain > 0 and 0 < self.stop_angle <= math.pi):
+            raise ValueError("ExpertConfig needs heading_gain > 0 and 0 < stop_angle <= π")
         if not 0 <= self.min_speed <= self.robot.v_max:
             raise ValueError(f"ExpertConfig.min_speed must be in [0, v_max], got {self.min_speed}")
 
@@ -148,6 +166,8 @@ class ExpertAgent:
                 target = self.path[min(1, len(self.path) - 1)]
 
         alpha = float(wrap_angle(math.atan2(target[1] - xy[1], target[0] - xy[0]) - yaw))
+        if cfg.controller == "proportional":
+            return self._proportional(pose, target, alpha, d_goal)
         if self._turning and abs(alpha) < cfg.turn_exit_angle:
             self._turning = False
         elif abs(alpha) > cfg.turn_in_place_angle:
@@ -164,6 +184,22 @@ class ExpertAgent:
             v = robot.w_max / abs(kappa)
         for trial_v in (v, 0.5 * v):
             w = float(np.clip(trial_v * kappa, -robot.w_max, robot.w_max))
+            if self._step_is_safe(pose, trial_v, w):
+                return np.array([trial_v, w], dtype=np.float32)
+        self.safety_stops += 1
+        return self._escape(pose, target, alpha)
+
+    def _proportional(self, pose: np.ndarray, target: np.ndarray, alpha: float, d_goal: float) -> np.ndarray:
+        """ω = clip(k·α), v = v_max·(1 − |α|/stop_angle)⁺ (slower near the goal), then the safety check."""
+        cfg, robot = self.config, self.config.robot
+        w = float(np.clip(cfg.heading_gain * alpha, -robot.w_max, robot.w_max))
+        v_cap = robot.v_max
+        if d_goal < cfg.slowdown_distance:
+            v_cap = max(cfg.min_speed, robot.v_max * d_goal / cfg.slowdown_distance)
+        v = v_cap * max(0.0, 1.0 - abs(alpha) / cfg.stop_angle)
+        if v <= 0.0:
+            return np.array([0.0, w], dtype=np.float32)
+        for trial_v in (v, 0.5 * v):
             if self._step_is_safe(pose, trial_v, w):
                 return np.array([trial_v, w], dtype=np.float32)
         self.safety_stops += 1
