@@ -42,6 +42,13 @@ def test_expert_evaluation_resumes_after_interruption(tmp_path):
     again = evaluate(ExpertAgent, "expert", ["apartment_3"], 2, out, resolution=RES, progress=False)
     assert len(again) == 2
 
+    assert all(r["end_on_collision"] is True and r["max_steps"] == 500 for r in recs)
+    # resuming under other episode rules would mix two protocols in one file: refused
+    from stereonav.errors import StereoNavError
+
+    with pytest.raises(StereoNavError, match="end_on_collision"):
+        evaluate(ExpertAgent, "expert", ["apartment_3"], 3, out, resolution=RES, progress=False, end_on_collision=False)
+
     s = summarize(recs)
     assert s["seen"]["SR"]["mean"] == pytest.approx(1.0)
     assert "novel" not in s and s["per_scene"]["apartment_3"]["SR"]["n"] == 2

@@ -23,6 +23,10 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, type=Path, help="output directory (resumes if it holds episodes.jsonl)")
     p.add_argument("--resolution", nargs=2, type=int, default=None, metavar=("W", "H"),
                    help="camera resolution (default: the checkpoint's, else 336 188)")
+    p.add_argument("--collisions", choices=("end", "continue"), default="end",
+                   help="end: a collision ends the episode as a failure (DESIGN.md's default); continue: the "
+                        "colliding step is refused and counted, the episode goes on (the robot may turn away)")
+    p.add_argument("--max-steps", type=int, default=500, help="step limit of an episode")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object on stdout, nothing else")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -41,12 +45,15 @@ def run(args: argparse.Namespace) -> int:
     records = evaluate(
         lambda: agent, args.method, scenes, args.episodes_per_scene, args.out, resolution=resolution,
         progress=not args.no_progress and not args.json,
+        end_on_collision=args.collisions == "end", max_steps=args.max_steps,
     )
     records = [r for r in records if r["scene"] in scenes]
     summary = summarize(records)
     summary["method"] = args.method
     summary["checkpoint"] = str(args.checkpoint) if args.checkpoint else None
     summary["resolution"] = list(resolution)
+    summary["collisions"] = args.collisions
+    summary["max_steps"] = args.max_steps
     (args.out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     if args.json:
         json.dump(summary, sys.stdout)

@@ -126,6 +126,13 @@ def evaluate(
     records = read_records(path)
     _rewrite_clean(path, records)  # drops a torn last line before appending
     done = {(r["scene"], r["episode_id"]) for r in records}
+    rules = {"end_on_collision": bool(end_on_collision), "max_steps": int(max_steps)}
+    for r in records:  # a resumed file must have been made under the same episode rules
+        old = {k: r.get(k, default) for k, default in (("end_on_collision", True), ("max_steps", rules["max_steps"]))}
+        if old != rules:
+            from stereonav.errors import StereoNavError
+
+            raise StereoNavError(f"{path} holds episodes run with {old}, not {rules}; use another --out")
 
     agent = make_agent()
     needs = set(getattr(agent, "needs", ()))
@@ -155,6 +162,7 @@ def evaluate(
                     )
                 rec = run_episode(envs[scene], agent, ep)
                 rec["method"] = method
+                rec.update(rules)
                 rec["split"] = get_scene(scene).split
                 f.write(json.dumps(rec) + "\n")
                 f.flush()
