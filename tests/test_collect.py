@@ -89,17 +89,14 @@ def test_prepare_output_refuses_overwrite_and_mismatched_resume(tmp_path):
 
     meta = json.loads((out / S.META_FILE).read_text())
     assert meta["scenes"] == ["apartment_0", "apartment_1"] and meta["config"]["episodes_per_scene"] == 5
-    assert meta["config"]["expert_controller"] == "proportional"
+    assert meta["config"]["expert_controller"] == "pursuit"
     with pytest.raises(DatasetError, match="expert_controller"):
         prepare_output(out, CollectConfig(scenes=("apartment_0",), episodes_per_scene=2, resolution=(64, 48),
-                                          expert_controller="pursuit"), resume=True)
+                                          expert_controller="proportional"), resume=True)
     # a dataset from before the field existed was made by the pursuit expert
     del meta["config"]["expert_controller"]
     (out / S.META_FILE).write_text(json.dumps(meta))
-    with pytest.raises(DatasetError, match="expert_controller"):
-        prepare_output(out, cfg, resume=True)
-    prepare_output(out, CollectConfig(scenes=("apartment_0",), episodes_per_scene=2, resolution=(64, 48),
-                                      expert_controller="pursuit"), resume=True)
+    prepare_output(out, cfg, resume=True)
 
 
 # -- the real thing: kill -9 mid-collection, resume, validate ------------------------------------------------

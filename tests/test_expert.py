@@ -187,8 +187,7 @@ def _act_at(agent, pose):
 def test_proportional_controller_is_memoryless_and_continuous_in_the_heading_error():
     occ = empty_map(8.0, 5.0)
     goal = np.array([7.0, 2.5])
-    agent = ExpertAgent()  # the default: proportional
-    assert agent.config.controller == "proportional"
+    agent = ExpertAgent(ExpertConfig(controller="proportional"))
     agent.reset({"occupancy_map": occ, "pose": np.array([1.0, 2.5, 0.0]), "goal_xy": goal})
     cfg = agent.config
     # the same pose gives the same action whatever came before (the pursuit expert's hysteresis does not)
@@ -205,7 +204,8 @@ def test_proportional_controller_is_memoryless_and_continuous_in_the_heading_err
 
 def test_pursuit_controller_keeps_turning_until_the_exit_angle():
     occ = empty_map(8.0, 5.0)
-    agent = ExpertAgent(ExpertConfig(controller="pursuit"))
+    agent = ExpertAgent()  # the default: pursuit
+    assert agent.config.controller == "pursuit"
     agent.reset({"occupancy_map": occ, "pose": np.array([1.0, 2.5, 0.0]), "goal_xy": np.array([7.0, 2.5])})
     assert _act_at(agent, (1.0, 2.5, 0.5))[0] > 0  # 29° < 45°: drives
     assert _act_at(agent, (1.0, 2.5, 1.0))[0] == 0  # 57° > 45°: turns in place ...

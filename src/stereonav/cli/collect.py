@@ -17,9 +17,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the demonstration episodes (not the evaluation ones)")
     p.add_argument("--max-steps", type=int, default=500, help="step limit of an episode")
     p.add_argument("--control-period", type=float, default=0.2, help="seconds per control step")
-    p.add_argument("--expert-controller", choices=("proportional", "pursuit"), default="proportional",
-                   help="the expert's controller: memoryless proportional (default) or the pursuit follower with "
-                        "turn-in-place hysteresis of the first datasets (docs/expert.md)")
+    p.add_argument("--expert-controller", choices=("pursuit", "proportional"), default="pursuit",
+                   help="the expert's controller: the pursuit follower with turn-in-place hysteresis (default) "
+                        "or the memoryless proportional one (docs/expert.md)")
     p.add_argument("--allow-novel", action="store_true", help="allow novel (held-out) scenes: breaks the protocol")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print one JSON summary on stdout and nothing else there")

@@ -52,10 +52,9 @@ class CollectConfig:
     grid_n: int = 64
     agent: str = "stereonav.expert:ExpertAgent"
     """Import path ``module:Class`` of the privileged agent that drives (the expert by default)."""
-    expert_controller: str = "proportional"
-    """The expert's controller (``ExpertConfig.controller``): ``proportional`` (memoryless, the
-    default) or ``pursuit`` (turn-in-place hysteresis; datasets whose meta.json lacks this field
-    were made with it)."""
+    expert_controller: str = "pursuit"
+    """The expert's controller (``ExpertConfig.controller``): ``pursuit`` (the default; datasets
+    whose meta.json lacks this field were made with it) or ``proportional`` (memoryless)."""
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -196,7 +195,7 @@ def _make_collection_agent(cfg: dict):
     if isinstance(agent, ExpertAgent):
         from stereonav.expert.agent import ExpertConfig
 
-        agent = type(agent)(ExpertConfig(controller=cfg.get("expert_controller", "proportional")))
+        agent = type(agent)(ExpertConfig(controller=cfg.get("expert_controller", "pursuit")))
     return agent
 
 

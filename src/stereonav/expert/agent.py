@@ -18,10 +18,10 @@ Per step (``act``):
 3. the target is the path point ``lookahead`` metres ahead of the projection, pulled back until
    the robot can see it on the map inflated by ``robot.radius + los_margin`` (so the follower
    never aims across an obstacle corner);
-4. heading error α to the target → ``(v, ω)``. ``controller="proportional"`` (default):
+4. heading error α to the target → ``(v, ω)``. ``controller="proportional"``:
    ω = clip(heading_gain·α), v = v_max·(1 − |α|/stop_angle)⁺, slowed near the goal: memoryless
-   and continuous, so a Markov policy can clone it (docs/expert.md says why it replaced the
-   other). ``controller="pursuit"``: above ``turn_in_place_angle`` turn in place (v = 0) until it is
+   and continuous (docs/expert.md compares the two). ``controller="pursuit"`` (default): above
+   ``turn_in_place_angle`` turn in place (v = 0) until it is
    below ``turn_exit_angle`` (hysteresis avoids dithering); otherwise pure pursuit, curvature
    κ = 2 sin α / D (D = distance to the target), v = v_max scaled down linearly inside
    ``slowdown_distance`` of the goal (not below ``min_speed``), ω = v κ, and v reduced when
@@ -79,13 +79,12 @@ class ExpertConfig:
     """Metres: how far a blocked start or goal may be moved onto the nearest free cell for planning."""
     safety_margin: float = 0.0
     """Metres added to the radius in the one-step footprint safety check (0 = exactly the collision rule)."""
-    controller: str = "proportional"
-    """How the heading error α to the target becomes ``(v, ω)``. ``"proportional"`` (default, the
-    paper's "PD controller" with the D term at 0): ω = clip(``heading_gain``·α), v falls linearly
-    from v_max at α = 0 to 0 at ``stop_angle``; a function of the current pose alone, hence
-    learnable by a Markov policy. ``"pursuit"``: turn in place above ``turn_in_place_angle``
-    until below ``turn_exit_angle`` (hysteresis: the action depends on the past), else pure
-    pursuit at v_max (the expert of the first datasets)."""
+    controller: str = "pursuit"
+    """How the heading error α to the target becomes ``(v, ω)``. ``"pursuit"`` (default): turn in
+    place above ``turn_in_place_angle`` until below ``turn_exit_angle`` (hysteresis: the action
+    depends on the past), else pure pursuit at v_max. ``"proportional"`` (the paper's "PD
+    controller" with the D term at 0): ω = clip(``heading_gain``·α), v falls linearly from v_max
+    at α = 0 to 0 at ``stop_angle``; a function of the current pose alone (docs/expert.md)."""
     heading_gain: float = 2.0
     """1/s: ω = heading_gain · α before clipping to ±ω_max (proportional controller)."""
     stop_angle: float = math.radians(60.0)
