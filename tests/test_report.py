@@ -467,3 +467,11 @@ def test_occupancy_maps_from_registry_skips_unknown_scenes():
     assert list(maps) == ["apartment_0"]
     occ = maps["apartment_0"]
     assert occ.grid.dtype == bool and occ.grid.any() and not occ.grid.all()
+
+
+def test_bar_chart_with_no_method_yet_is_written(tmp_path):
+    # a reproduction's report is rewritten after every run, before any main-table method is evaluated
+    from stereonav.evaluation.report import plot_bars
+
+    path = plot_bars({}, tmp_path / "bars.png")
+    assert path.is_file() and path.stat().st_size > 0
