@@ -101,12 +101,13 @@ def measure_case(method: str, stage: str, batch_size: int, steps: int, warmup: i
 
 def run(quick: bool = False, cases=None, methods=None) -> dict:
     """Every case in fp32 and bf16; ``speedup`` is bf16 samples/s over fp32's. ``methods``: only those."""
+    import sys
+
     import torch
 
     cases = cases or (DEFAULT_CASES if quick else DEFAULT_CASES + EXTRA_CASES)
     if methods:
         cases = tuple(c for c in cases if c[0] in methods)
-    import sys
 
     steps = 2 if quick else 3
     rows = []

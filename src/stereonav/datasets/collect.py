@@ -177,26 +177,22 @@ def _worker_env(scene: str):
     return env
 
 
-def _make_agent(path: str):
+def _make_collection_agent(cfg: dict):
+    """The driving agent named by ``cfg["agent"]`` (``module:Class``); the expert gets its controller."""
     import importlib
 
+    from stereonav.expert import ExpertAgent
+    from stereonav.expert.agent import ExpertConfig
+
+    path = cfg["agent"]
     module, _, name = path.partition(":")
     try:
         cls = getattr(importlib.import_module(module), name)
     except (ImportError, AttributeError) as exc:
         raise StereoNavError(f"cannot load the collection agent {path!r}: {exc}") from exc
+    if isinstance(cls, type) and issubclass(cls, ExpertAgent):
+        return cls(ExpertConfig(controller=cfg.get("expert_controller", "pursuit")))
     return cls()
-
-
-def _make_collection_agent(cfg: dict):
-    agent = _make_agent(cfg["agent"])
-    from stereonav.expert import ExpertAgent
-
-    if isinstance(agent, ExpertAgent):
-        from stereonav.expert.agent import ExpertConfig
-
-        agent = type(agent)(ExpertConfig(controller=cfg.get("expert_controller", "pursuit")))
-    return agent
 
 
 def collect_episode(scene: str, index: int) -> dict:

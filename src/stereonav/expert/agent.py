@@ -181,10 +181,14 @@ class ExpertAgent:
         kappa = 2.0 * math.sin(alpha) / dist  # pure pursuit: the arc through the target tangent to the heading
         if abs(v * kappa) > robot.w_max:
             v = robot.w_max / abs(kappa)
-        for trial_v in (v, 0.5 * v):
-            w = float(np.clip(trial_v * kappa, -robot.w_max, robot.w_max))
-            if self._step_is_safe(pose, trial_v, w):
-                return np.array([trial_v, w], dtype=np.float32)
+        steps = [(trial_v, float(np.clip(trial_v * kappa, -robot.w_max, robot.w_max))) for trial_v in (v, 0.5 * v)]
+        return self._first_safe(pose, target, alpha, steps)
+
+    def _first_safe(self, pose: np.ndarray, target: np.ndarray, alpha: float, steps) -> np.ndarray:
+        """The first ``(v, ω)`` of ``steps`` whose swept footprint is free, else :meth:`_escape`."""
+        for v, w in steps:
+            if self._step_is_safe(pose, v, w):
+                return np.array([v, w], dtype=np.float32)
         self.safety_stops += 1
         return self._escape(pose, target, alpha)
 
@@ -198,11 +202,7 @@ class ExpertAgent:
         v = v_cap * max(0.0, 1.0 - abs(alpha) / cfg.stop_angle)
         if v <= 0.0:
             return np.array([0.0, w], dtype=np.float32)
-        for trial_v in (v, 0.5 * v):
-            if self._step_is_safe(pose, trial_v, w):
-                return np.array([trial_v, w], dtype=np.float32)
-        self.safety_stops += 1
-        return self._escape(pose, target, alpha)
+        return self._first_safe(pose, target, alpha, [(v, w), (0.5 * v, w)])
 
     def _escape(self, pose: np.ndarray, target: np.ndarray, alpha: float) -> np.ndarray:
         """The pursuit step would touch something: the safe slow arc that gets closest to the target, else turn.
