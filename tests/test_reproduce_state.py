@@ -45,3 +45,12 @@ def test_cost_table_from_bench_rows_feeds_the_report():
     md = cost_table_markdown(table)
     assert "1.15M" in md and "4.00G" in md and "40.0" in md and "torch threads" in md
     assert _cost_table({}) is None and _cost_table(None) is None
+
+
+def test_bad_thread_and_step_counts_are_refused_before_anything_is_written(tmp_path):
+    from stereonav.cli.main import main
+
+    assert main(["reproduce", "--preset", "smoke", "--out", str(tmp_path / "r"), "--threads", "0"]) == 2
+    assert main(["eval", "--method", "expert", "--scenes", "apartment_0", "--out", str(tmp_path / "e"),
+                 "--max-steps", "0"]) == 2
+    assert not (tmp_path / "r").exists() and not (tmp_path / "e").exists()

@@ -39,6 +39,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.episodes_per_scene < 1:
         raise StereoNavError("--episodes-per-scene must be at least 1")
+    if args.max_steps < 1:
+        raise StereoNavError("--max-steps must be at least 1")
     scenes = resolve_scenes(args.scenes)
     agent = make_agent(args.method, args.checkpoint)
     resolution = tuple(args.resolution) if args.resolution else tuple(getattr(agent, "resolution", (336, 188)))

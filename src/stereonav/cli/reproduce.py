@@ -23,6 +23,8 @@ def run(args: argparse.Namespace) -> int:
     from stereonav.errors import StereoNavError
     from stereonav.evaluation.reproduce import RUNS, reproduce
 
+    if args.threads is not None and args.threads < 1:
+        raise StereoNavError("--threads must be at least 1")
     runs = RUNS
     if args.only:
         known = {r.name for r in RUNS}
