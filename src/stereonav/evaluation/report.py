@@ -486,7 +486,9 @@ def plot_scene_trajectories(
             extent = (lo[0], hi[0], lo[1], hi[1])
     aspect = 1.0 if extent is None else max(0.3, min(3.0, (extent[3] - extent[2]) / max(extent[1] - extent[0], 1e-6)))
     panel_w = 4.6
-    legend_rows = -(-(6 if occupancy_map is not None else 5) // max(2, min(6, 3 * ncols)))
+    # one legend row of six entries is wider than a panel: two entries per panel width, wrapped
+    legend_per_row = min(6 if occupancy_map is not None else 5, 2 * ncols)
+    legend_rows = -(-(6 if occupancy_map is not None else 5) // legend_per_row)
     fig = _new_figure((panel_w * ncols, panel_w * aspect * nrows + 1.1 + 0.3 * (legend_rows - 1)))
     axes = np.atleast_1d(fig.subplots(nrows, ncols, squeeze=False)).ravel()
     cmaps = {True: matplotlib.colormaps["Greens"], False: matplotlib.colormaps["Reds"]}
@@ -530,9 +532,7 @@ def plot_scene_trajectories(
     ]
     if occupancy_map is not None:
         handles.append(Line2D([], [], ls="", marker="s", ms=9, color="#808080", label="obstacle"))
-    # one row of six entries is wider than a single panel: wrap it to the figure's width
-    per_row = max(2, min(len(handles), 3 * ncols))
-    fig.legend(handles=handles, loc="outside lower center", ncol=per_row, frameon=False, fontsize=9)
+    fig.legend(handles=handles, loc="outside lower center", ncol=legend_per_row, frameon=False, fontsize=9)
     fig.suptitle(f"{scene} ({split})" + ("" if occupancy_map is not None else " — no occupancy map given"))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path)
