@@ -70,3 +70,16 @@ def test_optimised_snn_matches_the_original_fp32_exactly_and_bf16_closely():
         fast.train()
     # the original is untouched (still has its BatchNorms and trains)
     assert any(isinstance(m, nn.BatchNorm3d) for m in model.modules())
+
+
+def test_grid_size_cost_is_the_snn_built_on_each_grid():
+    from stereonav.bench.models import grid_size_cost
+
+    cam = CameraSpec(96, 54)
+    cost = grid_size_cost(cam, sizes=(64, 16, 4))
+    for n in (64, 16, 4):
+        model = build_model("snn", camera=cam, policy_grid=n)
+        assert cost[n]["params"] == sum(p.numel() for p in model.parameters())
+    # a coarser grid drops decoder stages and shrinks the encoder's input: fewer params and MACs
+    assert cost[64]["params"] > cost[16]["params"] > cost[4]["params"]
+    assert cost[64]["macs"] > cost[16]["macs"] > cost[4]["macs"] > 0

@@ -79,6 +79,24 @@ def count_macs(model, batch: dict) -> float:
         return float(analysis.total())
 
 
+def grid_size_cost(camera: CameraSpec, sizes=(64, 16, 4)) -> dict[int, dict[str, int]]:
+    """``{n: {"params", "macs"}}`` of the whole SNN built on an n³ grid (the columns of paper Table IV).
+
+    The grid-size ablation runs on ground-truth grids, but the paper's MACs / Params there are
+    those of the SNN that would decode and read that grid; both are deterministic, so this is
+    cheap (about a second per size) and needs no timing.
+    """
+    from stereonav.policy import build_model
+
+    out = {}
+    for n in sizes:
+        torch.manual_seed(0)
+        model = build_model("snn", camera=camera, policy_grid=n).eval()
+        out[n] = {"params": sum(p.numel() for p in model.parameters()),
+                  "macs": int(round(count_macs(model, _batch(camera, n=n))))}
+    return out
+
+
 def time_call(fn: Callable[[], object], repeats: int, warmup: int = 2) -> dict[str, float]:
     for _ in range(warmup):
         fn()

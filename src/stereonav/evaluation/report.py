@@ -707,6 +707,9 @@ def ablations_markdown(abl: Mapping, paper_compare: bool = True) -> str:
     ]
     if paper_compare:
         out.append("- The paper's MACs / Params in Table IV are those of the whole SNN built on that grid size.")
+    if any(e["macs"] is not None for e in abl["grid_size"].values()):
+        out.append("- Our MACs / Params likewise: the whole SNN that decodes and reads that grid, at the data's "
+                   "resolution, batch 1 (fvcore); the ablation's policies themselves read ground-truth grids.")
     return "\n".join(out) + "\n"
 
 

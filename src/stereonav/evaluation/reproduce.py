@@ -167,7 +167,12 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] = RUNS, workers
     if recs("snn-no-modular"):
         ablations["modular"] = {"with": records.get("snn", []), "without": recs("snn-no-modular")}
     if recs("gt-grid-16") or recs("gt-grid-4"):
-        ablations["grid_size"] = {64: records.get("gt-grid", []), 16: recs("gt-grid-16"), 4: recs("gt-grid-4")}
+        from stereonav.bench.models import grid_size_cost
+        from stereonav.geometry.camera import CameraSpec
+
+        grid_recs = {64: records.get("gt-grid", []), 16: recs("gt-grid-16"), 4: recs("gt-grid-4")}
+        grid_cost = grid_size_cost(CameraSpec(*preset.data.resolution), sizes=tuple(grid_recs))
+        ablations["grid_size"] = {n: {"records": rs, **grid_cost[n]} for n, rs in grid_recs.items()}
     cost = json.loads(cost_path.read_text()) if cost_path.exists() else None
     paths = write_report(records, out / "report", cost_table=_cost_table(cost), ablations=ablations,
                          title=f"stereonav reproduction, preset {preset_name}")
