@@ -101,6 +101,30 @@ def test_depth_baseline_policy_stage_freezes_the_depth_net():
     assert model.encoder.net.conv1.weight.grad is not None
 
 
+def test_stereo_depth_at_half_scale_matches_small_and_answers_full_resolution():
+    cam = CameraSpec(96, 54)
+    model = build_model("stereo-depth", camera=cam, stereo_scale=0.5, stage="depth", pretrained=False)
+    assert model.config.matcher_camera().resolution == (48, 27)
+    # the matcher's range (16 px at 48 px wide) covers 32 full-resolution px: the same nearest depth
+    assert model.depth_net.max_disparity == 16 and model.disparity_range == 32
+    full = build_model("stereo-depth", camera=cam, stage="depth", pretrained=False)
+    assert full.disparity_range == 32  # 192·96/672 rounded up to 16
+    batch = make_batch(2, cam)
+    outs = model.train().predict_disparity(batch)
+    assert len(outs) == 4 and all(tuple(o.shape) == (2, 54, 96) for o in outs)
+    model.depth_loss(batch)[0].backward()
+    assert all(p.grad is not None for p in model.depth_net.feature_extraction.parameters() if p.requires_grad)
+    # a constant matcher disparity of 5 px at half scale is 10 px at full resolution
+    model.eval()
+    model.depth_net.forward = lambda left, right: torch.full((left.shape[0], *left.shape[-2:]), 5.0)
+    disp = model.predict_disparity(batch)
+    assert tuple(disp.shape) == (2, 54, 96) and torch.allclose(disp, torch.full_like(disp, 10.0))
+    with pytest.raises(ValueError, match="stereo_scale"):
+        build_model("stereo-depth", camera=cam, stereo_scale=1.5, pretrained=False)
+    with pytest.raises(ValueError, match="multiple of 16"):
+        build_model("stereo-depth", camera=cam, stereo_scale=0.5, max_disparity=48, pretrained=False)
+
+
 def test_wrong_inputs_are_named_clearly():
     model = build_model("snn", camera=TINY, policy_grid=4).eval()
     big = make_batch(cam=CameraSpec(96, 56))

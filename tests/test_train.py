@@ -143,6 +143,9 @@ def test_plan_stages_follows_the_paper_and_the_ablations():
     with pytest.raises(ValueError, match="no voxel grid"):
         plan_stages("resnet", cfg, grid_n=16)
     assert [s.name for s in plan_stages("stereo-depth", cfg)] == ["depth", "policy"]
+    stereo_own = TrainConfig(depth_epochs=4, stereo_depth_epochs=2)
+    assert [(s.name, s.epochs) for s in plan_stages("stereo-depth", stereo_own)] == [("depth", 2), ("policy", 50)]
+    assert [(s.name, s.epochs) for s in plan_stages("mono-depth", stereo_own)] == [("depth", 4), ("policy", 50)]
     assert [s.name for s in plan_stages("mono-depth", cfg)] == ["depth", "policy"]
     assert [s.name for s in plan_stages("resnet", cfg)] == ["policy"]
     assert [s.name for s in plan_stages("snn", TrainConfig(perception_epochs=0))] == ["policy", "joint"]

@@ -166,3 +166,25 @@ def test_resnet_weights_flag_is_recorded_and_checked(tmp_path):
     with pytest.raises(SystemExit, match="for --method resnet"):
         resolve_preset(parser.parse_args(["--method", "snn", "--data", "d", "--out", "o",
                                           "--resnet-weights", str(weights)]))
+
+
+def test_cpu_preset_matches_stereo_at_half_scale_and_the_command_line_wins():
+    import argparse
+
+    from stereonav.cli.train import configure, resolve_preset
+    from stereonav.geometry import CameraSpec, GridSpec
+    from stereonav.train.run import build_training_model
+    from stereonav.train.stages import plan_stages
+
+    parser = argparse.ArgumentParser()
+    configure(parser)
+    base = ["--data", "d", "--out", "o", "--preset", "cpu"]
+    cam, grid = CameraSpec(96, 54), GridSpec()
+    preset = resolve_preset(parser.parse_args(["--method", "stereo-depth", *base]))
+    assert build_training_model("stereo-depth", preset, cam, grid, 64).config.stereo_scale == 0.5
+    assert build_training_model("mono-depth", preset, cam, grid, 64).__class__.__name__ == "MonoDepthModel"
+    assert [(s.name, s.epochs) for s in plan_stages("stereo-depth", preset.train)] == [("depth", 2), ("policy", 20)]
+    own = resolve_preset(parser.parse_args(["--method", "stereo-depth", *base, "--model-option", "stereo_scale=1.0",
+                                            "--epochs", "depth=3"]))
+    assert build_training_model("stereo-depth", own, cam, grid, 64).config.stereo_scale == 1.0
+    assert [(s.name, s.epochs) for s in plan_stages("stereo-depth", own.train)] == [("depth", 3), ("policy", 20)]

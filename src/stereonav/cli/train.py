@@ -78,6 +78,8 @@ def resolve_preset(args: argparse.Namespace):
         if stage not in fields:
             raise SystemExit(f"stereonav train: --epochs: unknown stage {stage!r} (choose {', '.join(fields)})")
         train[fields[stage]] = n
+        if stage == "depth":
+            train["stereo_depth_epochs"] = n  # the command line wins over the preset's stereo-depth value
     for arg, name in (("batch_size", "batch_size"), ("amp", "amp"), ("seed", "seed"),
                       ("num_workers", "num_workers"), ("threads", "num_threads"),
                       ("frame_stride", "frame_stride")):

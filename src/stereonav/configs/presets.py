@@ -40,6 +40,10 @@ class ModelConfig:
     options: dict = field(default_factory=dict)
     """Further fields of the method's model config (``stereonav.policy``), e.g. a local path to
     pretrained weights ``{"resnet_weights": "/path/resnet18.pth"}``; none can be downloaded here."""
+    method_options: dict = field(default_factory=dict)
+    """Fields for one method only, ``{method: {field: value}}`` (``options``, e.g. from
+    ``train --model-option``, win over them), e.g. the
+    ``cpu`` preset's ``{"stereo-depth": {"stereo_scale": 0.5}}``."""
 
 
 @dataclass(frozen=True)
@@ -54,6 +58,9 @@ class TrainConfig:
     """SNN stage 3: joint fine-tuning with L = L_p + alpha · L_o (the only stage with ``--no-modular``)."""
     depth_epochs: int = 150
     """Depth baselines, stage 1: the depth network on ground-truth depth / disparity."""
+    stereo_depth_epochs: int | None = None
+    """``stereo-depth``'s depth stage alone, if not ``depth_epochs`` (MobileStereoNet-3D trains ~1.4 s
+    per sample on one core even at half resolution; the ``cpu`` preset gives it 2 epochs)."""
     batch_size: int = 16
     """Global batch size (split evenly across DistributedDataParallel processes). The paper does not
     give one; a batch of 8 SNN samples at 336×188 takes ~8 GB of RAM in training."""
@@ -147,11 +154,16 @@ def _cpu() -> Preset:
             policy_epochs=20,
             joint_epochs=4,
             depth_epochs=5,
+            stereo_depth_epochs=2,
             batch_size=8,
             frame_stride=10,
             val_frame_stride=20,
             amp=True,
         ),
+        # MobileStereoNet-3D as published costs ~6 s per 336×188 pair here (1 thread), i.e. ~6 h for
+        # the evaluation alone; matching the pair at half resolution (~0.2 s) keeps the whole
+        # reproduction inside 8 h. The paper preset runs it as published.
+        model=ModelConfig(method_options={"stereo-depth": {"stereo_scale": 0.5}}),
         eval=EvalConfig(episodes_per_scene=10, max_steps=500),
     )
 

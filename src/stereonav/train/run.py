@@ -76,7 +76,7 @@ def build_training_model(method: str, preset: Preset, camera, grid, grid_n: int)
     from stereonav.policy import build_model
 
     overrides = {"camera": camera, "grid": grid, "policy_grid": grid_n, "alpha": preset.model.alpha,
-                 **preset.model.options}
+                 **preset.model.method_options.get(method, {}), **preset.model.options}
     try:
         return build_model(method, **overrides)
     except TypeError as exc:  # an unknown --model-option field

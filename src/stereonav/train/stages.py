@@ -98,7 +98,10 @@ def plan_stages(
             else [("joint", train.joint_epochs)]
         )
     elif method in ("mono-depth", "stereo-depth"):
-        names = [("depth", train.depth_epochs), ("policy", train.policy_epochs)]
+        depth_epochs = train.depth_epochs
+        if method == "stereo-depth" and train.stereo_depth_epochs is not None:
+            depth_epochs = train.stereo_depth_epochs
+        names = [("depth", depth_epochs), ("policy", train.policy_epochs)]
     else:
         names = [("policy", train.policy_epochs)]
 

@@ -10,6 +10,7 @@ network is frozen (eval mode, no gradients), as the paper uses a trained depth m
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 
 from stereonav.constants import DEPTH, LEFT
 from stereonav.perception.monodepth.modeling import MonoDepthNet, log_depth_l1, valid_depth_mask
@@ -109,16 +110,35 @@ class StereoDepthModel(DepthBaselineModel):
 
     def __init__(self, config: StereoDepthConfig | None = None, pretrained: bool = True):
         config = config or StereoDepthConfig()
-        net = MSNet3D(MSNet3DConfig(camera=config.camera, max_disparity=config.max_disparity))
+        matcher = config.matcher_camera()
+        max_disp = None if config.max_disparity is None else round(config.max_disparity * config.stereo_scale)
+        net = MSNet3D(MSNet3DConfig(camera=matcher, max_disparity=max_disp))
         super().__init__(config, net, pretrained)
+        self._disparity_gain = config.camera.width / matcher.width  # matcher px → full-resolution px
 
     @property
     def focal_baseline(self) -> float:
         return self.config.camera.fx * self.config.camera.baseline
 
+    @property
+    def disparity_range(self) -> float:
+        """The matcher's disparity range in full-resolution pixels."""
+        return self.depth_net.max_disparity * self._disparity_gain
+
     def predict_disparity(self, batch: dict):
-        left, right = self.stereo(batch)
-        return self.depth_net(left, right)
+        """(B, H, W) disparity in full-resolution px (a list of the four outputs in training)."""
+        left, right = self.stereo(batch)  # (B, 3, H, W)
+        if self.config.stereo_scale == 1.0:
+            return self.depth_net(left, right)
+        h, w = left.shape[-2:]
+        matcher = self.config.matcher_camera()
+        size = (matcher.height, matcher.width)
+        disp = self.depth_net(F.interpolate(left, size, mode="area"), F.interpolate(right, size, mode="area"))
+
+        def up(d: torch.Tensor) -> torch.Tensor:  # (B, h', w') → (B, H, W), in full-resolution px
+            return F.interpolate(d.unsqueeze(1), (h, w), mode="bilinear", align_corners=False).squeeze(1) * self._disparity_gain
+
+        return [up(d) for d in disp] if isinstance(disp, list) else up(disp)
 
     def predict_depth(self, batch: dict) -> torch.Tensor:
         disp = self.predict_disparity(batch)
@@ -133,5 +153,5 @@ class StereoDepthModel(DepthBaselineModel):
         preds = self.predict_disparity(batch)
         preds = preds if isinstance(preds, list) else [preds]
         net = self.depth_net
-        loss = disparity_loss(preds, target, net.max_disparity, net.config.loss_weights[-len(preds):])
+        loss = disparity_loss(preds, target, self.disparity_range, net.config.loss_weights[-len(preds):])
         return loss, {"disparity_smooth_l1": float(loss.detach())}
