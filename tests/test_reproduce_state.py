@@ -37,6 +37,8 @@ def test_cost_table_from_bench_rows_feeds_the_report():
         {"method": "snn", "resolution": "336x188", "params_m": 1.15, "macs_g": 4.0,
          "latency": {"fp32": {"median_ms": 50.0}, "bf16": {"median_ms": 40.0}, "opt_bf16": {"median_ms": 25.0}}},
         {"method": "sgbm", "resolution": "336x188", "params_m": 0.2, "macs_g": None, "latency": {"fp32": {"median_ms": 20.0}}},
+        {"method": "stereo-depth", "resolution": "336x188", "params_m": 13.0, "macs_g": 20.0,
+         "options": {"stereo_scale": 0.5}, "latency": {"fp32": {"median_ms": 250.0}}},
     ]}
     table = _cost_table(bench)
     assert table["snn"] == {"params": 1_150_000, "macs": {"336x188": 4_000_000_000},
@@ -44,6 +46,7 @@ def test_cost_table_from_bench_rows_feeds_the_report():
     assert table["sgbm"]["macs"] == {} and table["sgbm"]["hz"] == {"336x188": {"fp32": 50.0}}
     md = cost_table_markdown(table)
     assert "1.15M" in md and "4.00G" in md and "40.0" in md and "torch threads" in md
+    assert "`stereo-depth` with stereo_scale = 0.5" in md  # a row built as the preset trains it says so
     assert _cost_table({}) is None and _cost_table(None) is None
 
 

@@ -164,10 +164,14 @@ def _loadavg() -> float | None:
         return None
 
 
-def run(quick: bool = False, resolutions=((336, 188), (672, 376)), methods=METHODS, progress: bool = True) -> dict:
+def run(quick: bool = False, resolutions=((336, 188), (672, 376)), methods=METHODS, progress: bool = True,
+        method_options: dict | None = None) -> dict:
     """Benchmark every method at every resolution; ``quick`` = fewer repeats, first resolution only.
 
-    Progress lines go to stderr (``progress=False`` silences them); stdout stays clean for --json.
+    ``method_options`` (``{method: {field: value}}``, a preset's ``model.method_options``) builds a
+    method as that preset trains it (e.g. ``stereo-depth`` at ``stereo_scale`` 0.5); each row
+    records the options it was built with. Progress lines go to stderr (``progress=False``
+    silences them); stdout stays clean for --json.
     """
     import sys
 
@@ -187,12 +191,16 @@ def run(quick: bool = False, resolutions=((336, 188), (672, 376)), methods=METHO
         batch = _batch(camera)
         for method in methods:
             torch.manual_seed(0)
-            model = build_model(method, camera=camera).eval()
-            very_slow = method == "stereo-depth" and w >= 600  # ~10–60 s per call on 2 cores
+            options = dict((method_options or {}).get(method, {}))
+            model = build_model(method, camera=camera, **options).eval()
+            scaled = float(options.get("stereo_scale", 1.0)) < 1.0
+            very_slow = method == "stereo-depth" and w >= 600 and not scaled  # ~10–60 s per call on 2 cores
             slow = method == "stereo-depth" or w >= 600
             repeats = 1 if very_slow else 3 if (quick or slow) else 20
             variants = ("fp32", "opt_bf16") if very_slow else VARIANTS
             row = {"method": method, "resolution": f"{w}x{h}", **_params(model)}
+            if options:
+                row["options"] = options
             row["macs_g"] = count_macs(model, batch) / 1e9
             row["latency"] = _latencies(model, method, batch, repeats, 1 if slow else 2, variants)
             results["rows"].append(row)

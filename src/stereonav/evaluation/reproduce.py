@@ -147,7 +147,8 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] = RUNS, workers
     elif step("cost"):
         from stereonav.bench.models import run as bench_models
 
-        cost = bench_models(quick=preset_name != "paper")  # cpu: 336×188 only, 3 repeats
+        # cpu: 336×188 only, 3 repeats; every model built as this preset trains it
+        cost = bench_models(quick=preset_name != "paper", method_options=preset.model.method_options)
         tmp = cost_path.with_name("cost.json.tmp")
         tmp.write_text(json.dumps(cost, indent=1, default=float) + "\n")
         tmp.replace(cost_path)
@@ -206,6 +207,10 @@ def _cost_table(bench: dict | None) -> dict | None:
               if v in COST_VARIANTS and lat.get("median_ms")}
         if hz:
             entry["hz"][res] = hz
+    built = {row["method"]: row["options"] for row in bench["rows"] if row.get("options")}
+    if built:
+        table["_built as the preset trains them"] = "; ".join(
+            f"`{m}` with " + ", ".join(f"{k} = {v}" for k, v in opts.items()) for m, opts in built.items())
     table["_machine"] = (f"{bench.get('threads', '?')} torch threads; load average "
                          f"{bench.get('load_average_start')} at the start, {bench.get('load_average_end')} at the end")
     return table
