@@ -199,3 +199,67 @@ def test_worker_discards_failed_attempts_and_names_the_episode(tmp_path):
         C._WORKER.clear()
     assert sum(q) == 8 * 3  # every attempt recorded its 3 frames ...
     assert list((out / S.EPISODES_DIR).iterdir()) == []  # ... and none of them was kept, not even as a tmp file
+
+
+# -- DAgger ------------------------------------------------------------------------------------------
+def _label_mismatch(path) -> float:
+    """Mean |distance moved − label v·dt| + |turn − label ω·dt| per step: ~0 when the labeller drove."""
+    from stereonav.constants import ACTION, POSE
+    from stereonav.datasets.reader import EpisodeReader
+
+    r = EpisodeReader(path)
+    try:
+        poses, actions = r.small(POSE), r.small(ACTION)
+    finally:
+        r.close()
+    moved = np.linalg.norm(np.diff(poses[:, :2], axis=0), axis=1)  # (T-1,)
+    turned = np.angle(np.exp(1j * np.diff(poses[:, 2])))  # (T-1,), wrapped to (-π, π]
+    return float(np.mean(np.abs(moved - actions[:-1, 0] * 0.2) + np.abs(turned - actions[:-1, 1] * 0.2)))
+
+
+def test_dagger_round_lets_the_model_drive_and_the_expert_label(tmp_path):
+    import torch
+
+    from stereonav.datasets import collect as C
+    from stereonav.datasets.reader import read_meta
+    from stereonav.geometry import CameraSpec
+    from stereonav.policy import build_model
+    from stereonav.policy.checkpoint import save_checkpoint
+
+    out = tmp_path / "d"
+    demo = CollectConfig(scenes=("apartment_0",), episodes_per_scene=1, resolution=(64, 48), max_steps=150)
+    torch.manual_seed(0)
+    model = build_model("gt-grid", camera=CameraSpec(64, 48))
+    ckpt = save_checkpoint(tmp_path / "gt.pt", model, model.config, "gt-grid")
+    dagger = CollectConfig(scenes=("apartment_0",), episodes_per_scene=1, resolution=(64, 48), max_steps=25,
+                           dagger_checkpoint=str(ckpt), dagger_round=2)
+    assert dagger.identity() == CollectConfig(**{**demo.to_dict(), "scenes": demo.scenes, "resolution": (64, 48),
+                                                 "max_steps": 25}).identity()
+    with pytest.raises(DatasetError, match="extends a demonstration dataset"):
+        C.collect(out, dagger, workers=1, progress=False)
+    C.collect(out, demo, workers=1, progress=False)
+    q = _ListQueue()
+    C._init_worker(str(out), dataclass_dict(dagger), q)  # the worker's code, in this process
+    try:
+        done = C.collect_episode("apartment_0", dagger.episode_index(0))
+    finally:
+        if C._WORKER.get("world") is not None:
+            C._WORKER["world"].close()
+        C._WORKER.clear()
+    assert done["key"] == "apartment_0/02000" and done["frames"] == sum(q) > 1
+    [demo_file] = [p for p in episode_files(out) if "00000" in p.name]
+    [dagger_file] = [p for p in episode_files(out) if "02000" in p.name]
+    info = {e.key: e for e in scan_episodes(out)}
+    assert info["apartment_0/00000"].success  # a demonstration is kept only when the expert succeeds
+    assert isinstance(info["apartment_0/02000"].success, bool)  # a rollout is kept either way
+    # in the demonstration the labeller drove; in the DAgger rollout the (untrained) model did
+    assert _label_mismatch(demo_file) < 0.01 < _label_mismatch(dagger_file)
+    assert read_meta(out)["config"]["resolution"] == [64, 48]
+    with pytest.raises(ValueError, match="dagger_round"):
+        CollectConfig(scenes=("apartment_0",), episodes_per_scene=1, dagger_checkpoint=str(ckpt), dagger_round=0)
+    with pytest.raises(ValueError, match="at most 1000 demonstrations"):
+        CollectConfig(scenes=("apartment_0",), episodes_per_scene=1001)
+
+
+def dataclass_dict(cfg: CollectConfig) -> dict:
+    return cfg.to_dict()

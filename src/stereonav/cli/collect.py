@@ -1,4 +1,4 @@
-"""``stereonav collect``: expert demonstrations from the seen scenes into a dataset directory."""
+"""``stereonav collect``: expert demonstrations (or a DAgger round) from the seen scenes into a dataset directory."""
 
 from __future__ import annotations
 
@@ -20,6 +20,11 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--expert-controller", choices=("pursuit", "proportional"), default="pursuit",
                    help="the expert's controller: the pursuit follower with turn-in-place hysteresis (default) "
                         "or the memoryless proportional one (docs/expert.md)")
+    p.add_argument("--dagger", metavar="CKPT", default=None,
+                   help="a DAgger round on an existing dataset (implies --resume): the trained model CKPT drives, "
+                        "the expert labels every visited state, every rollout is kept (episode ids "
+                        "ROUND·1000 + i); then train on the dataset again (docs/expert.md)")
+    p.add_argument("--dagger-round", type=int, default=1, metavar="R", help="the DAgger round, 1..99 (default 1)")
     p.add_argument("--allow-novel", action="store_true", help="allow novel (held-out) scenes: breaks the protocol")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print one JSON summary on stdout and nothing else there")
@@ -37,8 +42,11 @@ def run(args: argparse.Namespace) -> int:
         max_steps=args.max_steps,
         control_period=args.control_period,
         expert_controller=args.expert_controller,
+        dagger_checkpoint=args.dagger,
+        dagger_round=args.dagger_round,
     )
-    result = collect(args.out, config, workers=args.workers, resume=args.resume, progress=not args.no_progress)
+    result = collect(args.out, config, workers=args.workers, resume=args.resume or args.dagger is not None,
+                     progress=not args.no_progress)
     summary = result.to_dict()
     if args.json:
         json.dump(summary, sys.stdout, indent=1)
@@ -50,4 +58,7 @@ def run(args: argparse.Namespace) -> int:
             + (f", {result.removed_tmp} unfinished removed" if result.removed_tmp else "")
             + f" -> {args.out}"
         )
+        if result.rollout_successes is not None:
+            print(f"DAgger round {args.dagger_round}: the model reached the goal in {result.rollout_successes} "
+                  f"of its {result.written} rollouts")
     return 0

@@ -39,6 +39,10 @@ EVAL_GOAL_EXCLUSION = 1.0  # ... whose goal is this close to the demonstration's
 MAX_ATTEMPTS = 8  # start/goal draws per episode before giving up (the expert failed each time)
 
 
+DAGGER_INDEX_STRIDE = 1000
+"""Episode indices per DAgger round (round r writes r·1000 + i)."""
+
+
 @dataclass(frozen=True)
 class CollectConfig:
     """Everything that decides what a collection writes (saved in meta.json as ``config``)."""
@@ -56,6 +60,25 @@ class CollectConfig:
     """The expert's controller (``ExpertConfig.controller``): ``pursuit`` (the default; datasets
     whose meta.json lacks this field were made with it) or ``proportional`` (memoryless)."""
 
+    dagger_checkpoint: str | None = None
+    """DAgger (Ross et al., 2011): a trained model (``stereonav train``'s model.pt) drives instead
+    of the expert, the expert labels every state the model visits with its own action, and every
+    rollout is kept, successful or not. None = ordinary demonstrations."""
+    dagger_round: int = 1
+    """The DAgger round: its episodes are indices ``round·1000 + i``, so that rounds never collide
+    with the demonstrations (0..999) or with each other."""
+
+    def __post_init__(self) -> None:
+        if self.dagger_checkpoint is not None and not 1 <= self.dagger_round <= 99:
+            raise ValueError(f"dagger_round must be in 1..99, got {self.dagger_round}")
+        if self.dagger_checkpoint is None and self.episodes_per_scene > DAGGER_INDEX_STRIDE:
+            raise ValueError(f"at most {DAGGER_INDEX_STRIDE} demonstrations per scene (indices from "
+                             f"{DAGGER_INDEX_STRIDE} on belong to DAgger rounds), got {self.episodes_per_scene}")
+
+    def episode_index(self, i: int) -> int:
+        """The dataset index of this collection's i-th episode of a scene."""
+        return i if self.dagger_checkpoint is None else self.dagger_round * DAGGER_INDEX_STRIDE + i
+
     def to_dict(self) -> dict:
         d = asdict(self)
         d["scenes"] = list(self.scenes)
@@ -68,6 +91,8 @@ class CollectConfig:
         d.pop("episodes_per_scene")
         d.pop("scenes")
         d.pop("agent")
+        d.pop("dagger_checkpoint")  # DAgger rounds extend a demonstration dataset
+        d.pop("dagger_round")
         return d
 
 
@@ -84,6 +109,8 @@ class CollectResult:
     """Frames the workers recorded, including those of discarded (failed) attempts."""
     startup_seconds: float = 0.0
     """From the start until the first frame arrived (worker start, imports, scene build, GL context)."""
+    rollout_successes: int | None = None
+    """DAgger: how many of the written rollouts the model itself brought to the goal."""
 
     @property
     def frames_per_second(self) -> float:
@@ -195,12 +222,34 @@ def _make_collection_agent(cfg: dict):
     return cls()
 
 
+def _dagger_learner(cfg: dict):
+    """The worker's learned agent for DAgger (loaded once per worker, one torch thread)."""
+    if "learner" not in _WORKER:
+        import torch
+
+        from stereonav.evaluation.agents import make_agent
+        from stereonav.policy.checkpoint import read_checkpoint
+
+        torch.set_num_threads(1)  # one per worker process: the workers already fill the cores
+        path = cfg["dagger_checkpoint"]
+        method = read_checkpoint(path)["method"]
+        learner = make_agent(method, path)
+        if tuple(learner.resolution) != tuple(cfg["resolution"]):
+            raise StereoNavError(f"--dagger {path}: the model sees {tuple(learner.resolution)} images, "
+                                 f"the dataset is {tuple(cfg['resolution'])}")
+        _WORKER["learner"] = learner
+    return _WORKER["learner"]
+
+
 def collect_episode(scene: str, index: int) -> dict:
-    """Run the expert on episode ``index`` of ``scene`` and write it. Runs inside a worker process."""
+    """Run the expert (or, for DAgger, the learned model labelled by the expert) on episode
+    ``index`` of ``scene`` and write it. Runs inside a worker process."""
     from stereonav.datasets.writer import EpisodeWriter
     from stereonav.geometry.grid import GridSpec, voxelize_depth
 
     cfg = _WORKER["config"]
+    dagger = cfg.get("dagger_checkpoint") is not None
+    learner = _dagger_learner(cfg) if dagger else None
     out: Path = _WORKER["out"]
     progress = _WORKER["queue"]
     env = _worker_env(scene)
@@ -219,22 +268,43 @@ def collect_episode(scene: str, index: int) -> dict:
         except (StereoNavError, ValueError) as exc:  # e.g. the expert's planner finds no path: draw again
             last_reason = f"agent reset failed: {exc}"
             continue
+        if learner is not None:
+            learner.reset(info)
         with EpisodeWriter(out, scene, index, env.camera, grid) as writer:
             while True:
-                action = env.robot.clip_action(agent.act(obs, info)).astype(np.float32)
+                action = env.robot.clip_action(agent.act(obs, info)).astype(np.float32)  # the label
+                voxels = voxelize_depth(obs[K.DEPTH], env.camera, grid)
                 writer.add_frame(
                     left=obs[K.LEFT],
                     right=obs[K.RIGHT],
                     depth=obs[K.DEPTH],
-                    voxels=voxelize_depth(obs[K.DEPTH], env.camera, grid),
+                    voxels=voxels,
                     goal=obs[K.GOAL],
                     action=action,
                     pose=info["pose"],
                 )
                 progress.put(1)  # one small message per frame: the bar's frames/s
+                if learner is not None:  # the model drives; the expert's action is only the label
+                    action = env.robot.clip_action(learner.act({**obs, K.VOXELS: voxels}, info)).astype(np.float32)
                 obs, _, terminated, truncated, info = env.step(action)
+                info = dict(info, occupancy_map=occ)
                 if terminated or truncated:
                     break
+            if dagger:  # every rollout is kept: the states where the model fails are the point
+                writer.commit(
+                    start=episode.start,
+                    goal_xy=episode.goal,
+                    geodesic_distance=episode.geodesic_distance,
+                    light_seed=episode.light_seed,
+                    success=bool(info["success"]),
+                    path_length=info["path_length"],
+                    collisions=info["collisions"],
+                    extra_attrs={"attempt": attempt, "seed": cfg["seed"], "dagger_round": cfg["dagger_round"],
+                                 "dagger_checkpoint": str(cfg["dagger_checkpoint"]),
+                                 "spl": float(info.get("spl", 0.0))},
+                )
+                return {"key": S.episode_key(scene, S.episode_id(index)), "frames": len(writer), "attempt": attempt,
+                        "success": bool(info["success"])}
             if info["success"]:
                 writer.commit(
                     start=episode.start,
@@ -351,12 +421,18 @@ def collect(
         raise ValueError(f"workers must be >= 1, got {workers}")
     if config.episodes_per_scene < 1:
         raise ValueError(f"episodes_per_scene must be >= 1, got {config.episodes_per_scene}")
+    if config.dagger_checkpoint is not None:
+        from stereonav.policy.checkpoint import read_checkpoint
+
+        if not (out / S.META_FILE).exists():
+            raise DatasetError(f"{out}: --dagger extends a demonstration dataset; collect one there first")
+        read_checkpoint(config.dagger_checkpoint)  # a clear error now, not one per worker
     existing, removed = prepare_output(out, config, resume)
     tasks = [
-        (scene, i)
+        (scene, config.episode_index(i))
         for scene in config.scenes
         for i in range(config.episodes_per_scene)
-        if S.episode_key(scene, S.episode_id(i)) not in existing
+        if S.episode_key(scene, S.episode_id(config.episode_index(i))) not in existing
     ]
     result = CollectResult(out=str(out), skipped_existing=len(existing), removed_tmp=removed)
     t0 = time.perf_counter()
@@ -410,6 +486,8 @@ def _run_pool(out, config, tasks, workers, show_progress, result, on_episode) ->
                     else:
                         result.written += 1
                         result.frames += res["frames"]
+                        if "success" in res:  # a DAgger rollout
+                            result.rollout_successes = (result.rollout_successes or 0) + int(res["success"])
                         if on_episode is not None:
                             on_episode(res)
                     bar.update(1)
