@@ -15,6 +15,10 @@ def test_shipped_snn_loads_with_weights_only_and_acts():
     assert path.stat().st_size <= 20e6
     payload = torch.load(path, map_location="cpu", weights_only=True)  # untrusted-input loading works
     assert payload["method"] == "snn"
+    # fp16 storage must not overflow: a BatchNorm running variance above 65,504 stored as fp16 is
+    # inf and silently zeroes its channels (the checkpoint shipped before session 3 had one)
+    bad = [k for k, v in payload["state_dict"].items() if v.is_floating_point() and not torch.isfinite(v).all()]
+    assert bad == []
     agent = make_agent("snn")
     assert agent.camera.resolution == (336, 188) and agent.grid.n == 64
     rng = np.random.default_rng(0)
