@@ -35,27 +35,34 @@ def _voxel_top_view(prob, size: int):
 
 
 def _map_view(occ, trajectory, goal, size: int):
+    """The top-down map with the path so far, letterboxed to (size, size, 3) uint8.
+
+    The map is scaled first and the path drawn on the scaled image: drawn on the cell grid and
+    then resized, a thin line loses pixels and the trail looked faint and broken.
+    """
     import cv2
     import numpy as np
 
     base = np.where(occ.grid[::-1], 60, 235).astype(np.uint8)
-    img = np.repeat(base[:, :, None], 3, axis=2).copy()
-    rows = occ.grid.shape[0]
+    rows, cols = occ.grid.shape
+    scale = size / max(rows, cols)
+    h, w = max(1, int(rows * scale)), max(1, int(cols * scale))
+    img = cv2.resize(np.repeat(base[:, :, None], 3, axis=2), (w, h), interpolation=cv2.INTER_NEAREST)
 
     def px(xy):
         rc = occ.world_to_cell(np.asarray(xy[:2]))
-        return int(rc[1]), int(rows - 1 - rc[0])
+        return int((rc[1] + 0.5) * scale), int((rows - 1 - rc[0] + 0.5) * scale)
 
     pts = np.array([px(p) for p in trajectory], dtype=np.int32)
+    thick = max(2, round(size / 120))
     if len(pts) > 1:
-        cv2.polylines(img, [pts], False, (30, 110, 230), 2)
-    cv2.circle(img, px(goal), 5, (220, 40, 40), -1)
-    cv2.circle(img, tuple(pts[-1]), 4, (20, 160, 20), -1)
-    scale = size / max(img.shape[:2])
-    img = cv2.resize(img, (int(img.shape[1] * scale), int(img.shape[0] * scale)), interpolation=cv2.INTER_NEAREST)
+        cv2.polylines(img, [pts], False, (30, 110, 230), thick, cv2.LINE_AA)
+    cv2.circle(img, px(goal), 2 * thick + 1, (220, 40, 40), -1, cv2.LINE_AA)
+    if len(pts):
+        cv2.circle(img, tuple(int(v) for v in pts[-1]), 2 * thick, (20, 160, 20), -1, cv2.LINE_AA)
     canvas = np.full((size, size, 3), 255, np.uint8)  # letterboxed: every frame of the GIF has one size
-    y0, x0 = (size - img.shape[0]) // 2, (size - img.shape[1]) // 2
-    canvas[y0:y0 + img.shape[0], x0:x0 + img.shape[1]] = img
+    y0, x0 = (size - h) // 2, (size - w) // 2
+    canvas[y0:y0 + h, x0:x0 + w] = img
     return canvas
 
 
