@@ -16,6 +16,18 @@ def test_mark_keeps_stages_another_process_finished(tmp_path):
     assert not (tmp_path / "reproduce.json.tmp").exists()
 
 
+def test_mark_never_rewrites_the_stored_preset(tmp_path):
+    (tmp_path / "reproduce.json").write_text(json.dumps({"done": ["collect"], "preset": {"name": "cpu", "v": 2}}))
+    stale = {"done": [], "preset": {"name": "cpu", "v": 1}}  # a process that read the state earlier
+    _mark(tmp_path, stale, "train:snn")
+    on_disk = json.loads((tmp_path / "reproduce.json").read_text())
+    assert on_disk["preset"] == {"name": "cpu", "v": 2} and set(on_disk["done"]) == {"collect", "train:snn"}
+    fresh = tmp_path / "fresh"
+    fresh.mkdir()
+    _mark(fresh, {"done": [], "preset": {"name": "smoke"}}, "collect")  # the first mark stores it
+    assert json.loads((fresh / "reproduce.json").read_text())["preset"] == {"name": "smoke"}
+
+
 def test_mark_is_idempotent(tmp_path):
     state = _state(tmp_path)
     _mark(tmp_path, state, "collect")

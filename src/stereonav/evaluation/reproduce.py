@@ -68,6 +68,10 @@ def _mark(out: Path, state: dict, stage: str) -> None:
             state["done"].append(done)
     if stage not in state["done"]:
         state["done"].append(stage)
+    # The preset is stored once, by the first mark: a process that started earlier (perhaps with
+    # older code) must not put its own copy back over it.
+    if on_disk.get("preset") is not None:
+        state["preset"] = on_disk["preset"]
     tmp = out / "reproduce.json.tmp"
     tmp.write_text(json.dumps(state, indent=1) + "\n")
     tmp.replace(out / "reproduce.json")
