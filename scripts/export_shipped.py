@@ -56,8 +56,7 @@ def main() -> None:
             return v
         return h
 
-    original = dict(payload["state_dict"])
-    payload["state_dict"] = {k: shrink(k, v) for k, v in original.items()}
+    payload["state_dict"] = {k: shrink(k, v) for k, v in payload["state_dict"].items()}
     diff = _action_difference(args.model, payload)
     print(f"kept in fp32: {kept_fp32 or 'none'}; max |action difference| on a random batch: {diff:.2e}")
     if not diff <= args.tolerance:

@@ -238,6 +238,12 @@ def test_dagger_round_lets_the_model_drive_and_the_expert_label(tmp_path):
     with pytest.raises(DatasetError, match="extends a demonstration dataset"):
         C.collect(out, dagger, workers=1, progress=False)
     C.collect(out, demo, workers=1, progress=False)
+    other = build_model("gt-grid", camera=CameraSpec(96, 54))
+    wrong = save_checkpoint(tmp_path / "gt96.pt", other, other.config, "gt-grid")
+    with pytest.raises(StereoNavError, match=r"sees \(96, 54\) images, the dataset is \(64, 48\)"):
+        C.collect(out, CollectConfig(**{**dagger.to_dict(), "scenes": dagger.scenes, "resolution": (64, 48),
+                                        "dagger_checkpoint": str(wrong)}), workers=1, progress=False)
+    assert len(episode_files(out)) == 1  # refused before anything was written
     q = _ListQueue()
     C._init_worker(str(out), dataclass_dict(dagger), q)  # the worker's code, in this process
     try:

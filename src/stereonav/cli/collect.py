@@ -24,7 +24,7 @@ def configure(p: argparse.ArgumentParser) -> None:
                    help="a DAgger round on an existing dataset (implies --resume): the trained model CKPT drives, "
                         "the expert labels every visited state, every rollout is kept (episode ids "
                         "ROUND·1000 + i); then train on the dataset again (docs/expert.md)")
-    p.add_argument("--dagger-round", type=int, default=1, metavar="R", help="the DAgger round, 1..99 (default 1)")
+    p.add_argument("--dagger-round", type=int, default=1, metavar="R", help="the DAgger round, 1..99")
     p.add_argument("--allow-novel", action="store_true", help="allow novel (held-out) scenes: breaks the protocol")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print one JSON summary on stdout and nothing else there")

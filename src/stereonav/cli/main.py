@@ -10,7 +10,7 @@ import sys
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "scenes": ("scenes", "list the named scenes: name, split, style, size, rooms"),
     "render": ("render", "render a stereo pair, depth, voxels and the top-down map of a scene as PNGs"),
-    "collect": ("collect", "collect expert demonstrations into a dataset directory"),
+    "collect": ("collect", "collect expert demonstrations (or a DAgger round) into a dataset directory"),
     "dataset": ("dataset", "inspect or validate a demonstration dataset"),
     "train": ("train", "train a method on a dataset (modular for snn)"),
     "eval": ("eval", "evaluate a method on the fixed episodes of some scenes"),

@@ -231,13 +231,8 @@ def _dagger_learner(cfg: dict):
         from stereonav.policy.checkpoint import read_checkpoint
 
         torch.set_num_threads(1)  # one per worker process: the workers already fill the cores
-        path = cfg["dagger_checkpoint"]
-        method = read_checkpoint(path)["method"]
-        learner = make_agent(method, path)
-        if tuple(learner.resolution) != tuple(cfg["resolution"]):
-            raise StereoNavError(f"--dagger {path}: the model sees {tuple(learner.resolution)} images, "
-                                 f"the dataset is {tuple(cfg['resolution'])}")
-        _WORKER["learner"] = learner
+        path = cfg["dagger_checkpoint"]  # checked by collect() before the workers started
+        _WORKER["learner"] = make_agent(read_checkpoint(path)["method"], path)
     return _WORKER["learner"]
 
 
@@ -287,7 +282,6 @@ def collect_episode(scene: str, index: int) -> dict:
                 if learner is not None:  # the model drives; the expert's action is only the label
                     action = env.robot.clip_action(learner.act({**obs, K.VOXELS: voxels}, info)).astype(np.float32)
                 obs, _, terminated, truncated, info = env.step(action)
-                info = dict(info, occupancy_map=occ)
                 if terminated or truncated:
                     break
             if dagger:  # every rollout is kept: the states where the model fails are the point
@@ -426,7 +420,12 @@ def collect(
 
         if not (out / S.META_FILE).exists():
             raise DatasetError(f"{out}: --dagger extends a demonstration dataset; collect one there first")
-        read_checkpoint(config.dagger_checkpoint)  # a clear error now, not one per worker
+        # a clear error now, before anything is written, not one per worker and episode
+        camera = read_checkpoint(config.dagger_checkpoint)["config"].get("camera", {})
+        seen = (camera.get("width"), camera.get("height"))
+        if seen != tuple(config.resolution):
+            raise StereoNavError(f"--dagger {config.dagger_checkpoint}: the model sees {seen} images, "
+                                 f"the dataset is {tuple(config.resolution)}")
     existing, removed = prepare_output(out, config, resume)
     tasks = [
         (scene, config.episode_index(i))

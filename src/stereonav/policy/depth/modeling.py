@@ -114,6 +114,7 @@ class StereoDepthModel(DepthBaselineModel):
         max_disp = None if config.max_disparity is None else round(config.max_disparity * config.stereo_scale)
         net = MSNet3D(MSNet3DConfig(camera=matcher, max_disparity=max_disp))
         super().__init__(config, net, pretrained)
+        self._matcher_size = (matcher.height, matcher.width)
         self._disparity_gain = config.camera.width / matcher.width  # matcher px → full-resolution px
 
     @property
@@ -131,8 +132,7 @@ class StereoDepthModel(DepthBaselineModel):
         if self.config.stereo_scale == 1.0:
             return self.depth_net(left, right)
         h, w = left.shape[-2:]
-        matcher = self.config.matcher_camera()
-        size = (matcher.height, matcher.width)
+        size = self._matcher_size
         disp = self.depth_net(F.interpolate(left, size, mode="area"), F.interpolate(right, size, mode="area"))
 
         def up(d: torch.Tensor) -> torch.Tensor:  # (B, h', w') → (B, H, W), in full-resolution px
