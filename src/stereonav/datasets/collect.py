@@ -17,11 +17,14 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import queue
+import signal
 import sys
+import threading
 import time
 import traceback
 import zlib
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -318,11 +321,64 @@ def collect_episode(scene: str, index: int) -> dict:
     )
 
 
+class _WorkerStop(BaseException):
+    """Raised inside a worker's episode by SIGTERM: unwinding drops the unfinished episode file."""
+
+
+_GUARD: dict[str, Any] = {"busy": False, "stopping": False}
+PARENT_POLL_SECONDS = 0.5
+"""How often a worker checks that the process that started it is still alive."""
+STOP_GRACE_SECONDS = 5.0
+"""After SIGTERM, how long a worker may take to drop its episode before it is ended outright."""
+
+
+def _exit_worker() -> None:
+    os._exit(128 + signal.SIGTERM)  # no interpreter teardown: nothing of the worker is worth flushing
+
+
+def _on_worker_sigterm(signum, frame) -> None:
+    if _GUARD["stopping"]:
+        return
+    _GUARD["stopping"] = True
+    # a last resort in case the main thread never gets back to Python (stuck in a C call)
+    threading.Timer(STOP_GRACE_SECONDS, _exit_worker).start()
+    if _GUARD["busy"]:
+        raise _WorkerStop  # the EpisodeWriter deletes its temporary file on the way out
+    _exit_worker()
+
+
+def _watch_parent(parent_pid: int) -> None:
+    """Stop this worker once its parent is gone (SIGKILL leaves workers re-parented to init)."""
+    while True:
+        time.sleep(PARENT_POLL_SECONDS)
+        if os.getppid() != parent_pid:
+            os.kill(os.getpid(), signal.SIGTERM)
+            return
+
+
+def _init_guarded_worker(parent_pid: int, *init_args) -> None:
+    """Worker initializer: the parent alone decides on Ctrl-C, SIGTERM drops the episode in
+    flight, and a worker whose parent died stops by itself."""
+    # Ctrl-C reaches the whole process group; the parent stops the workers itself, so a worker
+    # never dies on SIGINT mid-teardown (the stray "Exception ignored ... KeyboardInterrupt").
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _on_worker_sigterm)
+    if os.getppid() != parent_pid:  # the parent died before we got here
+        _exit_worker()
+    threading.Thread(target=_watch_parent, args=(parent_pid,), name="parent-watch", daemon=True).start()
+    _init_worker(*init_args)
+
+
 def _run_task(scene: str, index: int) -> dict:
+    _GUARD["busy"] = True
     try:
         return collect_episode(scene, index)
+    except _WorkerStop:
+        _exit_worker()
     except Exception as exc:  # noqa: BLE001 - reported to the parent with the episode it concerns
         return {"key": S.episode_key(scene, S.episode_id(index)), "error": f"{exc}", "traceback": traceback.format_exc()}
+    finally:
+        _GUARD["busy"] = False
 
 
 # -- the parent ------------------------------------------------------------------------------------
@@ -449,6 +505,55 @@ def collect(
     return result
 
 
+class CollectInterrupted(KeyboardInterrupt):
+    """Collection stopped by Ctrl-C or SIGTERM: the whole episodes stay, the ones in flight are dropped."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(f"stopped by {signal.Signals(signum).name}")
+        self.signum = int(signum)
+
+
+@contextmanager
+def _stop_signals():
+    """While scheduling, SIGINT and SIGTERM only record themselves; the loop then stops the pool.
+
+    A KeyboardInterrupt raised wherever the parent happens to be (inside a weakref callback of
+    multiprocessing, say) cannot be cleaned up after; a flag checked by the loop can.
+    """
+    received: list[int] = []
+    if threading.current_thread() is not threading.main_thread():  # signals reach the main thread only
+        yield received
+        return
+
+    def record(signum, frame) -> None:
+        received.append(signum)
+
+    old = {s: signal.signal(s, record) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield received
+    finally:
+        for s, handler in old.items():
+            signal.signal(s, handler)
+
+
+def _stop_pool(pool: ProcessPoolExecutor) -> None:
+    """End the workers now: each drops its episode in flight (SIGTERM), stragglers are killed."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    manager = getattr(pool, "_executor_manager_thread", None)
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in procs:
+        if proc.is_alive():
+            proc.terminate()
+    deadline = time.monotonic() + STOP_GRACE_SECONDS + 1.0
+    for proc in procs:
+        proc.join(max(0.0, deadline - time.monotonic()))
+        if proc.is_alive():
+            proc.kill()
+            proc.join(1.0)
+    if manager is not None:
+        manager.join(2.0)
+
+
 def _run_pool(out, config, tasks, workers, show_progress, result, on_episode) -> None:
     from tqdm import tqdm
 
@@ -470,11 +575,15 @@ def _run_pool(out, config, tasks, workers, show_progress, result, on_episode) ->
             if first_frame_at is None:
                 first_frame_at = time.perf_counter()
 
-    with ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=ctx, initializer=_init_worker,
-                             initargs=(str(out), config.to_dict(), progress_queue)) as pool:
-        pending = {pool.submit(_run_task, scene, i) for scene, i in tasks}
+    with _stop_signals() as stop:
+        pool = ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=ctx,
+                                   initializer=_init_guarded_worker,
+                                   initargs=(os.getpid(), str(out), config.to_dict(), progress_queue))
         try:
+            pending = {pool.submit(_run_task, scene, i) for scene, i in tasks}
             while pending:
+                if stop:
+                    raise CollectInterrupted(stop[0])
                 done, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
                 drain()
                 for fut in done:
@@ -495,9 +604,10 @@ def _run_pool(out, config, tasks, workers, show_progress, result, on_episode) ->
                 if elapsed > 1.0:
                     bar.set_postfix_str(f"{recorded / elapsed:.1f} frames/s, {result.frames} frames kept")
         except BaseException:
-            for fut in pending:
-                fut.cancel()
+            _stop_pool(pool)
             raise
+        else:
+            pool.shutdown(wait=True)
         finally:
             bar.close()
     drain()

@@ -1,0 +1,99 @@
+"""A real ``stereonav collect`` killed with SIGTERM or SIGKILL: no process is left behind, nothing
+half-written is visible, and ``--resume`` then completes a dataset that validates."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from stereonav.datasets.reader import episode_files, temporary_files
+from stereonav.datasets.validate import validate_dataset
+
+REPO = Path(__file__).resolve().parents[1]
+SCENE = "apartment_0"
+EPISODES = 3
+
+pytestmark = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
+
+
+def _cmd(out: Path, *extra: str) -> list[str]:
+    return [sys.executable, "-m", "stereonav.cli.main", "collect", "--scenes", SCENE,
+            "--episodes-per-scene", str(EPISODES), "--out", str(out), "--workers", "2",
+            "--resolution", "64", "48", "--no-progress", *extra]
+
+
+def _stat(pid: int) -> tuple[str, int] | None:
+    """(state, parent pid) of a live process, None when it is gone."""
+    try:
+        text = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    fields = text[text.rindex(")") + 2:].split()
+    return fields[0], int(fields[1])
+
+
+def _descendants(root: int) -> set[int]:
+    parents: dict[int, int] = {}
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit() and (st := _stat(int(d.name))) is not None:
+            parents[int(d.name)] = st[1]
+    found, frontier = set(), {root}
+    while frontier:
+        frontier = {p for p, pp in parents.items() if pp in frontier} - found
+        found |= frontier
+    return found
+
+
+def _alive(pids: set[int]) -> set[int]:
+    return {p for p in pids if (st := _stat(p)) is not None and st[0] not in ("Z", "X")}
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["sigterm", "sigkill"])
+def test_killed_collect_leaves_no_process_and_resume_completes(tmp_path, sig):
+    out = tmp_path / "demos"
+    env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    proc = subprocess.Popen(_cmd(out), cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            start_new_session=True)  # its own group: a leftover can be cleaned up below
+    children: set[int] = set()
+    try:
+        deadline = time.monotonic() + 180
+        while not episode_files(out):  # the workers are up and writing
+            assert proc.poll() is None, proc.stdout.read().decode()
+            assert time.monotonic() < deadline, "no episode written in 180 s"
+            children |= _descendants(proc.pid)
+            time.sleep(0.05)
+        children |= _descendants(proc.pid)
+        assert len(children) >= 2, "expected the worker processes"
+        os.kill(proc.pid, sig)  # the main process only, as `kill PID` or the OOM killer would
+        proc.wait(timeout=30)
+        deadline = time.monotonic() + 10
+        while _alive(children) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        left = _alive(children)
+        assert not left, f"processes left behind 10 s after {sig.name}: {sorted(left)}"
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    text = proc.stdout.read().decode()
+    if sig == signal.SIGTERM:
+        assert proc.returncode == 128 + signal.SIGTERM, text
+        assert "Traceback" not in text, text
+        assert temporary_files(out) == [], "the episodes in flight are dropped, not left half-written"
+    partial = validate_dataset(out)
+    assert not partial.errors or all("missing" in p.message for p in partial.errors), [str(p) for p in partial.errors]
+
+    done = subprocess.run(_cmd(out, "--resume"), cwd=REPO, env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    report = validate_dataset(out)
+    assert report.ok and report.episodes == EPISODES, [str(p) for p in report.errors]
+    assert temporary_files(out) == []
