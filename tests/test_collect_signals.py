@@ -54,7 +54,7 @@ def _alive(pids: set[int]) -> set[int]:
     return {p for p in pids if (st := _stat(p)) is not None and st[0] not in ("Z", "X")}
 
 
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["sigterm", "sigkill"])
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL, signal.SIGINT], ids=["sigterm", "sigkill", "ctrl-c"])
 def test_killed_collect_leaves_no_process_and_resume_completes(tmp_path, sig):
     out = tmp_path / "demos"
     env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
@@ -70,7 +70,10 @@ def test_killed_collect_leaves_no_process_and_resume_completes(tmp_path, sig):
             time.sleep(0.05)
         children |= _descendants(proc.pid)
         assert len(children) >= 2, "expected the worker processes"
-        os.kill(proc.pid, sig)  # the main process only, as `kill PID` or the OOM killer would
+        if sig == signal.SIGINT:
+            os.killpg(proc.pid, sig)  # Ctrl-C: the terminal signals the whole foreground group
+        else:
+            os.kill(proc.pid, sig)  # the main process only, as `kill PID` or the OOM killer would
         proc.wait(timeout=30)
         deadline = time.monotonic() + 10
         while _alive(children) and time.monotonic() < deadline:
@@ -85,9 +88,9 @@ def test_killed_collect_leaves_no_process_and_resume_completes(tmp_path, sig):
         except ProcessLookupError:
             pass
     text = proc.stdout.read().decode()
-    if sig == signal.SIGTERM:
-        assert proc.returncode == 128 + signal.SIGTERM, text
-        assert "Traceback" not in text, text
+    if sig != signal.SIGKILL:
+        assert proc.returncode == 128 + sig, text
+        assert "Traceback" not in text and "Exception ignored" not in text, text
         assert temporary_files(out) == [], "the episodes in flight are dropped, not left half-written"
     partial = validate_dataset(out)
     assert not partial.errors or all("missing" in p.message for p in partial.errors), [str(p) for p in partial.errors]
