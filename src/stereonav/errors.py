@@ -20,3 +20,7 @@ class DatasetError(StereoNavError, ValueError):
 
 class CheckpointError(StereoNavError, ValueError):
     pass
+
+
+class ConfigError(StereoNavError, ValueError):
+    """A setting out of its range (a count below 1, say), refused before anything is written."""

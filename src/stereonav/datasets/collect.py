@@ -33,7 +33,7 @@ import numpy as np
 
 from stereonav import constants as K
 from stereonav.datasets import schema as S
-from stereonav.errors import DatasetError, StereoNavError
+from stereonav.errors import ConfigError, DatasetError, StereoNavError
 
 DEMO_STREAM = "demo"
 """Seed stream of demonstration episodes (evaluation episodes use ``"eval"``)."""
@@ -468,9 +468,9 @@ def collect(
     """Collect the missing episodes ``0..episodes_per_scene-1`` of every scene into ``out``."""
     out = Path(out)
     if workers < 1:
-        raise ValueError(f"workers must be >= 1, got {workers}")
+        raise ConfigError(f"--workers must be at least 1, got {workers}")
     if config.episodes_per_scene < 1:
-        raise ValueError(f"episodes_per_scene must be >= 1, got {config.episodes_per_scene}")
+        raise ConfigError(f"--episodes-per-scene must be at least 1, got {config.episodes_per_scene}")
     if config.dagger_checkpoint is not None:
         from stereonav.policy.checkpoint import read_checkpoint
 

@@ -11,6 +11,7 @@ Layout: ``{"format": "stereonav-checkpoint", "version": 1, "method": str, "confi
 from __future__ import annotations
 
 import os
+import pickle
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -22,6 +23,7 @@ from stereonav.errors import CheckpointError
 from stereonav.geometry.grid import GridSpec
 
 FORMAT = "stereonav-checkpoint"
+_ZIP_MAGIC = b"PK\x03\x04"  # every file torch.save writes (its zip format, the default since torch 1.6)
 VERSION = 1
 
 
@@ -73,12 +75,29 @@ def save_checkpoint(path, model: nn.Module, config, method: str, extra: dict | N
 def read_checkpoint(path) -> dict:
     """The validated payload (no model built)."""
     path = Path(path)
+    if path.is_dir():
+        inside = sorted(p.name for p in path.glob("*.pt"))
+        hint = f" (it holds {', '.join(inside[:3])}: pass one of those)" if inside else ""
+        raise CheckpointError(f"{path} is a directory, not a checkpoint file{hint}")
     if not path.is_file():
         raise CheckpointError(f"checkpoint not found: {path}")
+    with open(path, "rb") as f:
+        head = f.read(4)
+    if not head:
+        raise CheckpointError(f"{path} is not a readable checkpoint: the file is empty (0 bytes; an interrupted copy?)")
+    # torch.save writes a zip archive; torch's own messages for other bytes are misleading (for
+    # random bytes it suggests weights_only=False, which would run whatever the file holds)
+    if head != _ZIP_MAGIC:
+        raise CheckpointError(f"{path} is not a readable checkpoint: not a file written by torch.save "
+                              f"(it starts with {head!r}, a checkpoint with {_ZIP_MAGIC!r})")
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as exc:
+        raise CheckpointError(f"{path} is not a readable checkpoint: it holds objects other than tensors and plain "
+                              "values, which are refused because loading them could run code") from exc
     except Exception as exc:
-        raise CheckpointError(f"{path} is not a readable checkpoint: {str(exc).splitlines()[0]}") from exc
+        reason = next((line for line in str(exc).splitlines() if line.strip()), type(exc).__name__)
+        raise CheckpointError(f"{path} is not a readable checkpoint (damaged or truncated?): {reason}") from exc
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         raise CheckpointError(f"{path} is not a stereonav checkpoint")
     if payload.get("version") != VERSION:
