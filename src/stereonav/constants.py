@@ -12,6 +12,7 @@ VOXELS = "voxels"  # (X, Y, Z) uint8 {0, 1}, robot-centric ground-truth occupanc
 GOAL = "goal"  # (3,) float32, (d, cos θ, sin θ) in the robot frame
 ACTION = "action"  # (2,) float32, (v, ω)
 POSE = "pose"  # (3,) float32, (x, y, yaw) in the world frame
+ODOMETRY = "odometry"  # (3,) float32, (x, y, yaw) in the frame of the episode's start pose
 
 # Splits.
 SEEN = "seen"

@@ -25,15 +25,47 @@ def configure(p: argparse.ArgumentParser) -> None:
                         "the expert labels every visited state, every rollout is kept (episode ids "
                         "ROUND·1000 + i); then train on the dataset again (docs/expert.md)")
     p.add_argument("--dagger-round", type=int, default=1, metavar="R", help="the DAgger round, 1..99")
+    p.add_argument("--modality", choices=("stereo", "grid"), default=None,
+                   help="what each frame stores: 'stereo' (default for a new dataset: images, depth, voxels, ...) "
+                        "or 'grid' (image-free and several times faster: voxels, goal, action, pose, odometry; "
+                        "only gt-grid trains on it); with --resume / --dagger the dataset's own (docs/dataset.md)")
+    p.add_argument("--store-depth", action="store_true", default=None,
+                   help="--modality grid: store the depth images too")
+    p.add_argument("--dart-noise", type=float, nargs=2, default=None, metavar=("SIGMA_V", "SIGMA_OMEGA"),
+                   help="DART: execute the expert's (v, ω) plus Gaussian noise of these standard deviations "
+                        "(m/s, rad/s), clipped to the robot's limits, and store the clean expert action as "
+                        "the label; with --resume / --dagger the dataset's own (docs/dataset.md)")
     p.add_argument("--allow-novel", action="store_true", help="allow novel (held-out) scenes: breaks the protocol")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print one JSON summary on stdout and nothing else there")
+
+
+def _dataset_settings(args: argparse.Namespace) -> dict:
+    """modality / store_depth / dart_noise: the flags where given, else (--resume, --dagger) the dataset's."""
+    from pathlib import Path
+
+    from stereonav.datasets import schema as S
+    from stereonav.datasets.collect import LEGACY_CONFIG
+
+    given = {"modality": args.modality, "store_depth": args.store_depth,
+             "dart_noise": None if args.dart_noise is None else tuple(args.dart_noise)}
+    old: dict = {}
+    if (args.resume or args.dagger is not None) and (Path(args.out) / S.META_FILE).is_file():
+        from stereonav.datasets.reader import read_meta
+
+        old = {**LEGACY_CONFIG, **read_meta(Path(args.out)).get("config", {})}
+    defaults = {"modality": S.STEREO, "store_depth": False, "dart_noise": None}
+    out = {key: value if value is not None else old.get(key, defaults[key]) for key, value in given.items()}
+    if out["dart_noise"] is not None:
+        out["dart_noise"] = tuple(out["dart_noise"])
+    return out
 
 
 def run(args: argparse.Namespace) -> int:
     from stereonav.datasets.collect import CollectConfig, collect, resolve_scenes
 
     scenes = resolve_scenes(args.scenes, allow_novel=args.allow_novel)
+    inherited = _dataset_settings(args)
     config = CollectConfig(
         scenes=tuple(scenes),
         episodes_per_scene=args.episodes_per_scene,
@@ -44,6 +76,7 @@ def run(args: argparse.Namespace) -> int:
         expert_controller=args.expert_controller,
         dagger_checkpoint=args.dagger,
         dagger_round=args.dagger_round,
+        **inherited,
     )
     result = collect(args.out, config, workers=args.workers, resume=args.resume or args.dagger is not None,
                      progress=not args.no_progress)

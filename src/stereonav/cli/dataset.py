@@ -28,7 +28,8 @@ def _human_bytes(n: float) -> str:
 
 def _print_info(info: dict) -> None:
     w, h = info["resolution"]
-    print(f"dataset {info['root']}  (format v{info['format_version']})")
+    print(f"dataset {info['root']}  (format v{info['format_version']}, modality {info['modality']}: "
+          f"{', '.join(info['frame_keys'])})")
     print(f"  resolution {w}x{h}, grid {info['grid_n']}³, control period {info['control_period']} s")
     print(f"  {info['episodes']} episodes, {info['frames']} frames")
     for split, c in info["per_split"].items():

@@ -44,6 +44,11 @@ MAX_ATTEMPTS = 8  # start/goal draws per episode before giving up (the expert fa
 
 DAGGER_INDEX_STRIDE = 1000
 """Episode indices per DAgger round (round r writes r·1000 + i)."""
+DART_STREAM = "dart"
+"""Seed stream of the DART action noise (one stream per episode attempt, like the episode draws)."""
+
+LEGACY_CONFIG = {"expert_controller": "pursuit", "modality": S.STEREO, "store_depth": False, "dart_noise": None}
+"""What a meta.json ``config`` made before these fields existed was collected with."""
 
 
 @dataclass(frozen=True)
@@ -70,8 +75,29 @@ class CollectConfig:
     dagger_round: int = 1
     """The DAgger round: its episodes are indices ``round·1000 + i``, so that rounds never collide
     with the demonstrations (0..999) or with each other."""
+    modality: str = S.STEREO
+    """What each frame stores (``schema.MODALITIES``): ``stereo`` (images, depth, voxels, ...) or
+    ``grid`` (no images: voxels, goal, action, pose, odometry; depth is rendered for the voxels but
+    drawn without colour, and stored only with ``store_depth``). Datasets whose meta.json lacks
+    this field are ``stereo``."""
+    store_depth: bool = False
+    """``grid`` modality only: store the depth images too (``stereo`` always stores them)."""
+    dart_noise: tuple[float, float] | None = None
+    """DART (Laskey et al., 2017): standard deviations (σ_v m/s, σ_ω rad/s) of the Gaussian noise
+    added to the expert's action before it is executed (then clipped to the robot's limits); the
+    stored label stays the expert's clean action. None = no noise. DAgger rounds never perturb
+    the learner; they inherit the dataset's value only so that it stays one dataset."""
 
     def __post_init__(self) -> None:
+        if self.modality not in S.MODALITIES:
+            raise ValueError(f"modality must be one of {', '.join(S.MODALITIES)}, got {self.modality!r}")
+        if self.store_depth and self.modality != S.GRID:
+            raise ValueError("store_depth is for the image-free 'grid' modality (stereo datasets always store depth)")
+        if self.dart_noise is not None:
+            noise = tuple(float(x) for x in self.dart_noise)
+            if len(noise) != 2 or not all(np.isfinite(x) and x >= 0 for x in noise):
+                raise ValueError(f"dart_noise must be two finite σ ≥ 0 (σ_v, σ_ω), got {self.dart_noise}")
+            object.__setattr__(self, "dart_noise", noise)
         if self.dagger_checkpoint is not None and not 1 <= self.dagger_round <= 99:
             raise ValueError(f"dagger_round must be in 1..99, got {self.dagger_round}")
         if self.dagger_checkpoint is None and self.episodes_per_scene > DAGGER_INDEX_STRIDE:
@@ -82,10 +108,15 @@ class CollectConfig:
         """The dataset index of this collection's i-th episode of a scene."""
         return i if self.dagger_checkpoint is None else self.dagger_round * DAGGER_INDEX_STRIDE + i
 
+    def frame_keys(self) -> tuple[str, ...]:
+        """The per-frame datasets each episode of this collection stores (meta.json ``frame_keys``)."""
+        return S.modality_frame_keys(self.modality, depth=self.store_depth)
+
     def to_dict(self) -> dict:
         d = asdict(self)
         d["scenes"] = list(self.scenes)
         d["resolution"] = list(self.resolution)
+        d["dart_noise"] = None if self.dart_noise is None else list(self.dart_noise)
         return d
 
     def identity(self) -> dict:
@@ -171,6 +202,12 @@ def sample_demo_episode(scene: str, occ, seed: int, index: int, attempt: int, ev
     raise StereoNavError(f"{scene}: every sampled demonstration episode overlaps an evaluation episode")
 
 
+def dart_rng(seed: int, scene: str, index: int, attempt: int) -> np.random.Generator:
+    """The DART noise stream of one episode attempt: a pure function of (seed, scene, index, attempt),
+    so ``--resume`` and any number of workers execute the same noisy actions."""
+    return np.random.default_rng([seed, zlib.crc32(f"{DART_STREAM}:{scene}".encode()), index, attempt])
+
+
 # -- the worker ------------------------------------------------------------------------------------
 _WORKER: dict[str, Any] = {}
 
@@ -195,14 +232,18 @@ def _worker_env(scene: str):
     _WORKER["world"].load(scene)  # a no-op when it is already the loaded scene
     env = _WORKER["envs"].get(scene)
     if env is None:
+        dart = cfg.get("dart_noise") is not None and cfg.get("dagger_checkpoint") is None
         env = _WORKER["envs"][scene] = PointNavEnv(
             scene=scene,
             resolution=tuple(cfg["resolution"]),
             with_depth=True,
             max_steps=cfg["max_steps"],
-            end_on_collision=True,
+            # DART: a noisy step into a wall is refused (the robot stays put) and the expert goes on
+            # from there, so the recovery states near walls are kept (docs/dataset.md)
+            end_on_collision=not dart,
             control_period=cfg["control_period"],
             world=_WORKER["world"],
+            rgb=cfg.get("modality", S.STEREO) == S.STEREO,  # grid: depth alone, drawn without colour
         )
     return env
 
@@ -248,6 +289,10 @@ def collect_episode(scene: str, index: int) -> dict:
     cfg = _WORKER["config"]
     dagger = cfg.get("dagger_checkpoint") is not None
     learner = _dagger_learner(cfg) if dagger else None
+    sigma = None if dagger or cfg.get("dart_noise") is None else np.asarray(cfg["dart_noise"], dtype=np.float64)
+    keys = S.modality_frame_keys(cfg.get("modality", S.STEREO), depth=cfg.get("store_depth", False))
+    images = all(k in keys for k in S.IMAGE_KEYS)
+    store_depth = K.DEPTH in keys
     out: Path = _WORKER["out"]
     progress = _WORKER["queue"]
     env = _worker_env(scene)
@@ -268,14 +313,15 @@ def collect_episode(scene: str, index: int) -> dict:
             continue
         if learner is not None:
             learner.reset(info)
-        with EpisodeWriter(out, scene, index, env.camera, grid) as writer:
+        noise = dart_rng(cfg["seed"], scene, index, attempt) if sigma is not None else None
+        with EpisodeWriter(out, scene, index, env.camera, grid, keys=keys) as writer:
             while True:
                 action = env.robot.clip_action(agent.act(obs, info)).astype(np.float32)  # the label
                 voxels = voxelize_depth(obs[K.DEPTH], env.camera, grid)
                 writer.add_frame(
-                    left=obs[K.LEFT],
-                    right=obs[K.RIGHT],
-                    depth=obs[K.DEPTH],
+                    left=obs[K.LEFT] if images else None,
+                    right=obs[K.RIGHT] if images else None,
+                    depth=obs[K.DEPTH] if store_depth else None,
                     voxels=voxels,
                     goal=obs[K.GOAL],
                     action=action,
@@ -284,6 +330,8 @@ def collect_episode(scene: str, index: int) -> dict:
                 progress.put(1)  # one small message per frame: the bar's frames/s
                 if learner is not None:  # the model drives; the expert's action is only the label
                     action = env.robot.clip_action(learner.act({**obs, K.VOXELS: voxels}, info)).astype(np.float32)
+                elif noise is not None:  # DART: the perturbed action is executed, the clean one was stored
+                    action = env.robot.clip_action(action + noise.normal(0.0, sigma)).astype(np.float32)
                 obs, _, terminated, truncated, info = env.step(action)
                 if terminated or truncated:
                     break
@@ -311,7 +359,8 @@ def collect_episode(scene: str, index: int) -> dict:
                     success=True,
                     path_length=info["path_length"],
                     collisions=info["collisions"],
-                    extra_attrs={"attempt": attempt, "seed": cfg["seed"], "spl": float(info.get("spl", 0.0))},
+                    extra_attrs={"attempt": attempt, "seed": cfg["seed"], "spl": float(info.get("spl", 0.0)),
+                                 **({"dart_noise": sigma} if sigma is not None else {})},
                 )
                 return {"key": S.episode_key(scene, S.episode_id(index)), "frames": len(writer), "attempt": attempt}
             last_reason = "collision" if info["collided"] else f"not at the goal after {info['steps']} steps"
@@ -417,7 +466,8 @@ def prepare_output(out: Path, config: CollectConfig, resume: bool) -> tuple[set[
             raise DatasetError(f"{out} already holds a dataset: pass --resume to continue it, or choose another --out")
         meta = read_meta(out)
         old = dict(meta.get("config", {}))
-        old.setdefault("expert_controller", "pursuit")  # made before the field existed
+        for k, v in LEGACY_CONFIG.items():  # made before the field existed
+            old.setdefault(k, v)
         old_identity = {k: old.get(k) for k in config.identity()}
         if old_identity != config.identity():
             diff = {k: (old_identity[k], v) for k, v in config.identity().items() if old_identity[k] != v}
@@ -440,7 +490,8 @@ def prepare_output(out: Path, config: CollectConfig, resume: bool) -> tuple[set[
             raise DatasetError(f"{out} exists and is not empty (and holds no dataset): choose another --out")
         camera = CameraSpec(*config.resolution)
         meta = make_meta(camera, GridSpec(n=config.grid_n), RobotSpec(control_period=config.control_period),
-                         list(config.scenes), config.to_dict())
+                         list(config.scenes), config.to_dict(), modality=config.modality,
+                         frame_keys=config.frame_keys())
         write_meta(out, meta)
     return existing, removed
 
@@ -477,11 +528,20 @@ def collect(
         if not (out / S.META_FILE).exists():
             raise DatasetError(f"{out}: --dagger extends a demonstration dataset; collect one there first")
         # a clear error now, before anything is written, not one per worker and episode
-        camera = read_checkpoint(config.dagger_checkpoint)["config"].get("camera", {})
+        ckpt = read_checkpoint(config.dagger_checkpoint)
+        camera = ckpt["config"].get("camera", {})
         seen = (camera.get("width"), camera.get("height"))
         if seen != tuple(config.resolution):
             raise StereoNavError(f"--dagger {config.dagger_checkpoint}: the model sees {seen} images, "
                                  f"the dataset is {tuple(config.resolution)}")
+        if config.modality == S.GRID:
+            from stereonav.train.stages import TRAINABLE_METHODS, method_keys
+
+            method = ckpt.get("method")
+            needs = [k for k in (method_keys(method) if method in TRAINABLE_METHODS else ()) if k in S.IMAGE_KEYS]
+            if needs:  # the model drives from images the image-free workers do not render
+                raise StereoNavError(f"--dagger {config.dagger_checkpoint}: a {method!r} model drives from "
+                                     f"{', '.join(needs)} images; this is an image-free (--modality grid) dataset")
     existing, removed = prepare_output(out, config, resume)
     tasks = [
         (scene, config.episode_index(i))

@@ -24,7 +24,7 @@ from stereonav.errors import DatasetError
 from stereonav.geometry.camera import CameraSpec
 from stereonav.geometry.grid import GridSpec
 
-SMALL_KEYS = (K.GOAL, K.ACTION, K.POSE, S.STEP)
+SMALL_KEYS = (K.GOAL, K.ACTION, K.POSE, K.ODOMETRY, S.STEP)
 """Per-frame vectors, a few bytes each: read whole when an episode is opened."""
 
 
@@ -123,8 +123,11 @@ class EpisodeReader:
         self.attrs = {k: (_attr_str(v) if isinstance(v, (bytes, str)) else v) for k, v in a.items()}
         self._ds = {k: self._f[k] for k in self._f.keys()}
         self._small = {k: self._ds[k][()] for k in SMALL_KEYS if k in self._ds}
+        if K.ODOMETRY not in self._small and K.POSE in self._small:  # made before odometry was stored
+            self._small[K.ODOMETRY] = S.odometry_from_poses(self._small[K.POSE])
         self.grid_n = int(self._ds[K.VOXELS].attrs.get("grid_n", a.get("grid_n", 64)))
-        self._depth_scale = float(self._ds[K.DEPTH].attrs.get("scale", S.DEPTH_SCALE))
+        depth = self._ds.get(K.DEPTH)  # an image-free episode may have none
+        self._depth_scale = float(depth.attrs.get("scale", S.DEPTH_SCALE)) if depth is not None else S.DEPTH_SCALE
 
     def __len__(self) -> int:
         return self.num_frames
@@ -137,8 +140,17 @@ class EpisodeReader:
                 pass
             self._f = None
 
+    @property
+    def keys(self) -> tuple[str, ...]:
+        """The per-frame keys this episode serves (odometry included, derived when not stored)."""
+        return tuple(k for k in S.FRAME_KEYS if k in self._ds or k in self._small)
+
     def _chunk(self, key: str, t: int) -> np.ndarray:
-        return self._ds[key][t]
+        ds = self._ds.get(key)
+        if ds is None:
+            raise KeyError(f"{self.path.name}: this episode stores no {key!r} (it holds {', '.join(self.keys)}; "
+                           "an image-free dataset, collect --modality grid, has no images)")
+        return ds[t]
 
     def image(self, key: str, t: int) -> np.ndarray:
         """(H, W, 3) uint8 RGB of camera ``key`` (LEFT or RIGHT) at step ``t``."""
@@ -156,7 +168,7 @@ class EpisodeReader:
         return S.unpack_voxels(bits, self.grid_n)
 
     def small(self, key: str) -> np.ndarray:
-        """The whole (T, ...) array of a per-frame vector (GOAL, ACTION, POSE, STEP)."""
+        """The whole (T, ...) array of a per-frame vector (GOAL, ACTION, POSE, ODOMETRY, STEP)."""
         return self._small[key]
 
     def frame(self, t: int, keys: Iterable[str] = S.TRAINING_KEYS, grid_n: int | None = None) -> dict[str, np.ndarray]:
@@ -226,6 +238,9 @@ class DatasetReader:
         self.meta = read_meta(self.root)
         self.camera = CameraSpec.from_dict(self.meta["camera"])
         self.grid = GridSpec.from_dict(self.meta["grid"])
+        self.modality = S.dataset_modality(self.meta)
+        self.keys = S.available_keys(self.meta)
+        """What a frame can hold: ``stereo`` datasets everything, ``grid`` ones no images."""
         self.index = scan_episodes(self.root)
         self._handles = HandleCache(max_open)
 

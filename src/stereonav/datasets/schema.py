@@ -24,8 +24,15 @@ voxels         (T, n³ / 8)       uint8        the (n, n, n) [x, y, z] occupancy
 goal           (T, 3)            float32      (d, cos θ, sin θ) in the robot frame
 action         (T, 2)            float32      expert (v, ω), m/s and rad/s
 pose           (T, 3)            float64      (x, y, yaw) world frame
+odometry       (T, 3)            float64      (x, y, yaw) in the frame of the episode's first pose
 step           (T,)              int32        control-step index 0..T-1
 =============  ================  ===========  =========================================================
+
+Which of these an episode holds is the dataset's *modality* (meta.json ``modality`` and
+``frame_keys``; :data:`MODALITIES`): ``stereo`` (the default) holds all of them; ``grid`` holds no
+RGB images and no depth (unless collected with ``--store-depth``), only what a policy trained on
+ground-truth grids reads. Datasets made before ``odometry`` existed lack it; readers derive it
+from ``pose`` (:func:`odometry_from_poses`), which is what it is in simulation.
 
 Episode attributes (``h5py`` attrs): see :data:`EPISODE_ATTRS`.
 """
@@ -53,7 +60,9 @@ ID_WIDTH = 5
 # Per-frame datasets inside an episode file (names are the constants.py keys where one exists).
 STEP = "step"
 IMAGE_KEYS = (K.LEFT, K.RIGHT)
-FRAME_KEYS = (K.LEFT, K.RIGHT, K.DEPTH, K.VOXELS, K.GOAL, K.ACTION, K.POSE, STEP)
+FRAME_KEYS = (K.LEFT, K.RIGHT, K.DEPTH, K.VOXELS, K.GOAL, K.ACTION, K.POSE, K.ODOMETRY, STEP)
+LEGACY_FRAME_KEYS = (K.LEFT, K.RIGHT, K.DEPTH, K.VOXELS, K.GOAL, K.ACTION, K.POSE, STEP)
+"""What a dataset whose meta.json has no ``frame_keys`` holds (made before modalities existed)."""
 TRAINING_KEYS = (K.LEFT, K.RIGHT, K.VOXELS, K.GOAL, K.ACTION)
 """What a training sample needs by default (depth and pose are optional extras)."""
 
@@ -65,8 +74,72 @@ STORED_DTYPES = {
     K.GOAL: np.float32,
     K.ACTION: np.float32,
     K.POSE: np.float64,
+    K.ODOMETRY: np.float64,
     STEP: np.int32,
 }
+
+STEREO = "stereo"
+GRID = "grid"
+MODALITIES = (STEREO, GRID)
+"""``stereo``: everything (images, depth, voxels, ...); ``grid``: image-free, for policies on
+ground-truth grids (collected several times faster: no colour rendering, no image encoding)."""
+
+
+def modality_frame_keys(modality: str, depth: bool = False) -> tuple[str, ...]:
+    """The per-frame datasets an episode of ``modality`` holds (``depth``: a grid dataset keeps depth too)."""
+    if modality == STEREO:
+        return FRAME_KEYS
+    if modality == GRID:
+        return tuple(k for k in FRAME_KEYS if k not in IMAGE_KEYS and (depth or k != K.DEPTH))
+    raise ValueError(f"unknown modality {modality!r}; expected one of {', '.join(MODALITIES)}")
+
+
+def dataset_modality(meta: dict) -> str:
+    """The modality of a dataset from its meta.json (``stereo`` when it predates the field)."""
+    return str(meta.get("modality", STEREO))
+
+
+def dataset_frame_keys(meta: dict) -> tuple[str, ...]:
+    """The per-frame datasets every episode of this dataset stores."""
+    keys = meta.get("frame_keys")
+    return tuple(keys) if keys is not None else LEGACY_FRAME_KEYS
+
+
+def available_keys(meta: dict) -> tuple[str, ...]:
+    """The keys a reader can serve: the stored ones, plus odometry (derived from pose when not stored)."""
+    stored = dataset_frame_keys(meta)
+    return stored if K.ODOMETRY in stored else stored + (K.ODOMETRY,)
+
+
+def missing_keys_message(meta: dict, keys, root=None, needed_by: str = "") -> str | None:
+    """None when the dataset serves every key in ``keys``, else an error naming what is missing and why."""
+    have = available_keys(meta)
+    missing = [k for k in keys if k not in have]
+    if not missing:
+        return None
+    modality = dataset_modality(meta)
+    where = f"{root}: " if root is not None else ""
+    who = f"{needed_by} needs" if needed_by else "asked for"
+    hint = ""
+    if modality == GRID:
+        hint = (" — it is an image-free dataset (collect --modality grid); collect one with the default "
+                "--modality stereo" + (" (or --store-depth for depth)" if set(missing) == {K.DEPTH} else "")
+                + " for this")
+    return f"{where}{who} {', '.join(missing)}, which this {modality!r} dataset does not store{hint}"
+
+
+def odometry_from_poses(pose: np.ndarray) -> np.ndarray:
+    """(T, 3) world poses → (T, 3) poses in the frame of the first one: (x, y) rotated by −yaw₀, yaw − yaw₀ wrapped.
+
+    What a perfect wheel odometry reports from the episode start: the rigid transform between two
+    steps of an episode is the same computed from their odometry entries as from their poses.
+    """
+    pose = np.asarray(pose, dtype=np.float64).reshape(-1, 3)
+    x0, y0, yaw0 = pose[0]
+    c, s = np.cos(yaw0), np.sin(yaw0)
+    dx, dy = pose[:, 0] - x0, pose[:, 1] - y0
+    dyaw = np.arctan2(np.sin(pose[:, 2] - yaw0), np.cos(pose[:, 2] - yaw0))
+    return np.stack([c * dx + s * dy, -s * dx + c * dy, dyaw], axis=1)
 
 GZIP_LEVEL = 1
 """gzip level of depth and voxels (small after compression either way)."""

@@ -15,8 +15,14 @@ goal        float32 (3,)                           (d, cos θ, sin θ) in the ro
 action      float32 (2,)                           expert (v, ω)
 depth       float32 (H, W), metres; 0 = no return  only when asked for in ``keys``
 pose        float32 (3,)                           (x, y, yaw); only when asked for
+odometry    float32 (3,)                           (x, y, yaw) in the episode's start frame;
+                                                   only when asked for
 step        int64 ()                               control-step index; only when asked for
 ==========  =====================================  =========================================
+
+An image-free dataset (``collect --modality grid``) serves every key but ``left`` / ``right``
+(and ``depth`` unless it was collected with ``--store-depth``); asking it for one is a
+``DatasetError`` that says so, raised here, before any frame is read.
 """
 
 from __future__ import annotations
@@ -35,7 +41,7 @@ from stereonav.errors import DatasetError
 from stereonav.geometry.camera import CameraSpec
 from stereonav.geometry.grid import GridSpec
 
-VALID_KEYS = (K.LEFT, K.RIGHT, K.DEPTH, K.VOXELS, K.GOAL, K.ACTION, K.POSE, S.STEP)
+VALID_KEYS = (K.LEFT, K.RIGHT, K.DEPTH, K.VOXELS, K.GOAL, K.ACTION, K.POSE, K.ODOMETRY, S.STEP)
 
 
 class DemoDataset(Dataset):
@@ -58,6 +64,10 @@ class DemoDataset(Dataset):
         unknown = [k for k in keys if k not in VALID_KEYS]
         if unknown:
             raise ValueError(f"unknown sample keys {unknown}; valid: {', '.join(VALID_KEYS)}")
+        problem = S.missing_keys_message(self.meta, keys, self.root)
+        if problem:
+            raise DatasetError(problem)
+        self.modality = S.dataset_modality(self.meta)
         if split not in (K.TRAIN, K.VAL, "all"):
             raise ValueError(f"split must be 'train', 'val' or 'all', got {split!r}")
         if self.grid.n % grid_n:
@@ -99,7 +109,7 @@ class DemoDataset(Dataset):
             if key in S.IMAGE_KEYS:
                 img = torch.from_numpy(arr)  # (H, W, 3) uint8
                 out[key] = img.permute(2, 0, 1) if self.image_layout == "chw" else img  # (3, H, W)
-            elif key == K.POSE:
+            elif key in (K.POSE, K.ODOMETRY):
                 out[key] = torch.from_numpy(np.asarray(arr, dtype=np.float32))
             elif key == S.STEP:
                 out[key] = torch.tensor(int(arr), dtype=torch.int64)

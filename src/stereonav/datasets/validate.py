@@ -93,7 +93,7 @@ def _check_episode(path: Path, rel: str, meta: dict, full: bool) -> tuple[str | 
             problems.append(f"num_frames is {n}")
         w, h = meta["camera"]["width"], meta["camera"]["height"]
         g = int(meta["grid"]["n"])
-        expected = {
+        shapes = {
             K.LEFT: (n, h, w, 3),
             K.RIGHT: (n, h, w, 3),
             K.DEPTH: (n, h, w),
@@ -101,8 +101,16 @@ def _check_episode(path: Path, rel: str, meta: dict, full: bool) -> tuple[str | 
             K.GOAL: (n, 3),
             K.ACTION: (n, 2),
             K.POSE: (n, 3),
+            K.ODOMETRY: (n, 3),
             S.STEP: (n,),
         }
+        stored = S.dataset_frame_keys(meta)
+        # the modality's datasets must be there; odometry may also be in episodes that a --resume
+        # added to a dataset made before it was stored
+        expected = {k: shapes[k] for k in S.FRAME_KEYS if k in stored or (k == K.ODOMETRY and k in f)}
+        for name in (*S.IMAGE_KEYS, K.DEPTH):
+            if name in f and name not in stored:
+                problems.append(f"holds {name!r}, which this {S.dataset_modality(meta)!r} dataset does not store")
         for name, shape in expected.items():
             if name not in f:
                 problems.append(f"dataset {name!r} is missing")
@@ -116,7 +124,10 @@ def _check_episode(path: Path, rel: str, meta: dict, full: bool) -> tuple[str | 
             return key, n, problems, attrs
         try:
             goal, action, pose, step = (f[k][()] for k in (K.GOAL, K.ACTION, K.POSE, S.STEP))
-            for name, arr in ((K.GOAL, goal), (K.ACTION, action), (K.POSE, pose)):
+            small = [(K.GOAL, goal), (K.ACTION, action), (K.POSE, pose)]
+            if K.ODOMETRY in expected:
+                small.append((K.ODOMETRY, f[K.ODOMETRY][()]))
+            for name, arr in small:
                 if not np.all(np.isfinite(arr)):
                     bad = int(np.flatnonzero(~np.all(np.isfinite(arr.reshape(n, -1)), axis=1))[0])
                     problems.append(f"{name} has non-finite values (first at step {bad})")
@@ -132,7 +143,7 @@ def _check_episode(path: Path, rel: str, meta: dict, full: bool) -> tuple[str | 
             if not np.array_equal(step, np.arange(n)):
                 problems.append("step is not 0..T-1")
             if full:  # decompress every chunk: catches corruption inside the file
-                for name in (K.LEFT, K.RIGHT, K.DEPTH, K.VOXELS):
+                for name in (k for k in (K.LEFT, K.RIGHT, K.DEPTH, K.VOXELS) if k in expected):
                     ds = f[name]
                     for t in range(n):
                         ds[t]
@@ -153,6 +164,12 @@ def validate_dataset(root: Path, full: bool = True) -> ValidationReport:
     missing = [k for k in REQUIRED_META if k not in meta]
     if missing:
         report.errors.append(Problem(S.META_FILE, None, f"missing fields: {', '.join(missing)}"))
+        return report
+    unknown = [k for k in S.dataset_frame_keys(meta) if k not in S.FRAME_KEYS]
+    if S.dataset_modality(meta) not in S.MODALITIES or unknown:
+        report.errors.append(Problem(S.META_FILE, None, f"modality {S.dataset_modality(meta)!r} with frame keys "
+                                     f"{list(S.dataset_frame_keys(meta))}: this stereonav knows the modalities "
+                                     f"{', '.join(S.MODALITIES)} and the frame keys {', '.join(S.FRAME_KEYS)}"))
         return report
     for tmp in temporary_files(root):
         report.warnings.append(
@@ -223,6 +240,8 @@ def dataset_info(root: Path) -> dict:
     return {
         "root": str(root),
         "format_version": meta["format_version"],
+        "modality": S.dataset_modality(meta),
+        "frame_keys": list(S.dataset_frame_keys(meta)),
         "resolution": meta.get("resolution", [meta["camera"]["width"], meta["camera"]["height"]]),
         "grid_n": meta["grid"]["n"],
         "control_period": meta["control_period"],

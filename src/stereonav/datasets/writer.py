@@ -42,11 +42,22 @@ def make_meta(
     robot: RobotSpec,
     scenes: list[str],
     config: dict[str, Any] | None = None,
+    modality: str = S.STEREO,
+    frame_keys: tuple[str, ...] | None = None,
 ) -> dict[str, Any]:
-    """The dataset-level metadata (``meta.json``): everything needed to interpret the episode files."""
+    """The dataset-level metadata (``meta.json``): everything needed to interpret the episode files.
+
+    ``frame_keys``: the per-frame datasets of every episode (default: all of ``modality``'s).
+    """
+    keys = S.modality_frame_keys(modality) if frame_keys is None else tuple(frame_keys)
+    unknown = [k for k in keys if k not in S.FRAME_KEYS]
+    if unknown:
+        raise ValueError(f"unknown frame keys {unknown}; known: {', '.join(S.FRAME_KEYS)}")
     return {
         "format": S.FORMAT_NAME,
         "format_version": S.FORMAT_VERSION,
+        "modality": modality,
+        "frame_keys": list(keys),
         "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "camera": camera.to_dict(),
         "intrinsics": camera.intrinsics.tolist(),
@@ -92,6 +103,10 @@ class EpisodeWriter:
             for ...:
                 w.add_frame(left=..., right=..., depth=..., voxels=..., goal=..., action=..., pose=...)
             w.commit(success=True, start=..., goal_xy=..., geodesic_distance=..., light_seed=...)
+
+    ``keys`` (the dataset's ``frame_keys``) says which per-frame datasets the file holds: an
+    image-free episode (``S.modality_frame_keys("grid")``) takes no ``left`` / ``right`` / ``depth``.
+    ``odometry`` is not passed: it is the poses relative to the first (:func:`S.odometry_from_poses`).
     """
 
     def __init__(
@@ -102,7 +117,12 @@ class EpisodeWriter:
         camera: CameraSpec,
         grid: GridSpec,
         overwrite: bool = False,
+        keys: tuple[str, ...] = S.FRAME_KEYS,
     ) -> None:
+        for k in (K.VOXELS, K.GOAL, K.ACTION, K.POSE, S.STEP):
+            if k not in keys:
+                raise ValueError(f"every episode stores {k!r}; keys {list(keys)} lack it")
+        self.keys = tuple(keys)
         self.root = Path(root)
         self.scene = scene
         self.index = int(index)
@@ -126,18 +146,19 @@ class EpisodeWriter:
         gz_img = {"compression": "gzip", "compression_opts": S.IMAGE_GZIP_LEVEL}
         f = self._h5
         img = {"shape": (0, h, w, 3), "dtype": np.uint8, "maxshape": (None, h, w, 3), "chunks": (1, h, w, 3)}
-        self._big = {
-            K.LEFT: f.create_dataset(K.LEFT, **img, **gz_img),
-            K.RIGHT: f.create_dataset(K.RIGHT, **img, **gz_img),
-            K.DEPTH: f.create_dataset(
+        self._big = {}
+        for key in S.IMAGE_KEYS:
+            if key in self.keys:
+                self._big[key] = f.create_dataset(key, **img, **gz_img)
+        if K.DEPTH in self.keys:
+            self._big[K.DEPTH] = f.create_dataset(
                 K.DEPTH, (0, h, w), np.uint16, maxshape=(None, h, w), chunks=(1, h, w), shuffle=True, **gz
-            ),
-            K.VOXELS: f.create_dataset(
-                K.VOXELS, (0, nbytes), np.uint8, maxshape=(None, nbytes), chunks=(1, nbytes), **gz
-            ),
-        }
-        self._big[K.DEPTH].attrs["scale"] = S.DEPTH_SCALE
-        self._big[K.DEPTH].attrs["units"] = "mm"
+            )
+            self._big[K.DEPTH].attrs["scale"] = S.DEPTH_SCALE
+            self._big[K.DEPTH].attrs["units"] = "mm"
+        self._big[K.VOXELS] = f.create_dataset(
+            K.VOXELS, (0, nbytes), np.uint8, maxshape=(None, nbytes), chunks=(1, nbytes), **gz
+        )
         self._big[K.VOXELS].attrs["grid_n"] = grid.n
         self._big[K.VOXELS].attrs["packing"] = "np.packbits, C order over [x, y, z]"
 
@@ -147,31 +168,42 @@ class EpisodeWriter:
     def add_frame(
         self,
         *,
-        left: np.ndarray,
-        right: np.ndarray,
-        depth: np.ndarray,
+        left: np.ndarray | None = None,
+        right: np.ndarray | None = None,
+        depth: np.ndarray | None = None,
         voxels: np.ndarray,
         goal: np.ndarray,
         action: np.ndarray,
         pose: np.ndarray,
     ) -> None:
-        """Append control step ``len(self)``: the observation at that step and the action taken from it."""
+        """Append control step ``len(self)``: the observation at that step and the action taken from it.
+
+        ``left``, ``right`` and ``depth`` are required exactly when the writer's ``keys`` hold them.
+        """
         if self._h5 is None:
             raise RuntimeError("episode writer is closed")
         h, w = self.camera.height, self.camera.width
-        for name, img in ((K.LEFT, left), (K.RIGHT, right)):
-            if img.shape != (h, w, 3) or img.dtype != np.uint8:
+        given = {K.LEFT: left, K.RIGHT: right, K.DEPTH: depth}
+        for name, arr in given.items():
+            if (arr is None) == (name in self._big):  # a dataset stored without data, or data with nowhere to go
+                raise ValueError(f"{name} is {'missing' if arr is None else 'given'}, but this episode "
+                                 f"{'stores' if name in self._big else 'does not store'} it (keys {list(self.keys)})")
+        for name in S.IMAGE_KEYS:
+            img = given[name]
+            if img is not None and (img.shape != (h, w, 3) or img.dtype != np.uint8):
                 raise ValueError(f"{name} image must be ({h}, {w}, 3) uint8, got {img.shape} {img.dtype}")
-        if depth.shape != (h, w):
+        if depth is not None and depth.shape != (h, w):
             raise ValueError(f"depth must be ({h}, {w}), got {depth.shape}")
         if voxels.shape != self.grid.shape:
             raise ValueError(f"voxels must be {self.grid.shape}, got {voxels.shape}")
         i = self._n
         for ds in self._big.values():
             ds.resize(i + 1, axis=0)
-        self._big[K.LEFT][i] = left
-        self._big[K.RIGHT][i] = right
-        self._big[K.DEPTH][i] = S.encode_depth(depth)
+        for name in S.IMAGE_KEYS:
+            if name in self._big:
+                self._big[name][i] = given[name]
+        if depth is not None:
+            self._big[K.DEPTH][i] = S.encode_depth(depth)
         self._big[K.VOXELS][i] = S.pack_voxels(voxels)
         self._small[K.GOAL].append(np.asarray(goal, np.float32).reshape(3))
         self._small[K.ACTION].append(np.asarray(action, np.float32).reshape(2))
@@ -198,6 +230,8 @@ class EpisodeWriter:
         f = self._h5
         for key, rows in self._small.items():
             f.create_dataset(key, data=np.stack(rows).astype(S.STORED_DTYPES[key]))
+        if K.ODOMETRY in self.keys:
+            f.create_dataset(K.ODOMETRY, data=S.odometry_from_poses(np.stack(self._small[K.POSE])))
         f.create_dataset(S.STEP, data=np.arange(self._n, dtype=np.int32))
         attrs = {
             "format_version": S.FORMAT_VERSION,

@@ -2,7 +2,8 @@
 
 Observation ``Dict``: ``left``/``right`` uint8 (H, W, 3) stereo RGB, ``goal`` float32 (d, cos θ, sin θ)
 in the robot frame (θ positive to the left); optionally ``depth`` float32 (H, W) metres (left camera)
-and ``voxels`` uint8 (n, n, n) robot-centric ground-truth occupancy (``GridSpec``).
+and ``voxels`` uint8 (n, n, n) robot-centric ground-truth occupancy (``GridSpec``). ``rgb=False``
+drops the images and renders depth alone (image-free collection, ``collect --modality grid``).
 
 Action ``Box`` of ``(v, ω)`` in physical units (m/s, rad/s). Out-of-range actions are clipped to the
 robot's limits; NaN or infinite actions raise ``ValueError``. The robot moves kinematically; a step
@@ -54,6 +55,7 @@ class PointNavEnv(gym.Env):
         randomize_lights: bool = True,
         render_mode: str | None = None,
         world=None,
+        rgb: bool = True,
     ) -> None:
         from stereonav.sim.scenes import get_scene
 
@@ -64,6 +66,9 @@ class PointNavEnv(gym.Env):
         if grid_n not in (64, 16, 4):
             raise ValueError(f"grid_n must be 64, 16 or 4, got {grid_n}")
         self.grid_n = grid_n
+        if not rgb and not (with_depth or with_voxels):
+            raise ValueError("rgb=False leaves nothing to observe but the goal: ask for depth or voxels")
+        self.rgb = rgb
         self.with_depth = with_depth
         self.with_voxels = with_voxels
         self.max_steps = int(max_steps)
@@ -76,12 +81,12 @@ class PointNavEnv(gym.Env):
 
         w, h = self.camera.resolution
         obs = {
-            K.LEFT: spaces.Box(0, 255, (h, w, 3), np.uint8),
-            K.RIGHT: spaces.Box(0, 255, (h, w, 3), np.uint8),
             K.GOAL: spaces.Box(
                 np.array([0.0, -1.0, -1.0], np.float32), np.array([np.inf, 1.0, 1.0], np.float32), dtype=np.float32
             ),
         }
+        if rgb:
+            obs = {K.LEFT: spaces.Box(0, 255, (h, w, 3), np.uint8), K.RIGHT: spaces.Box(0, 255, (h, w, 3), np.uint8), **obs}
         if with_depth:
             obs[K.DEPTH] = spaces.Box(0.0, np.inf, (h, w), np.float32)
         if with_voxels:
@@ -179,7 +184,7 @@ class PointNavEnv(gym.Env):
     def render(self):
         if self._last_frame is None:
             return None
-        return self._last_frame[K.LEFT]
+        return self._last_frame.get(K.LEFT)  # None without rgb
 
     def close(self):
         if self._world is not None and self._owns_world:
@@ -216,13 +221,14 @@ class PointNavEnv(gym.Env):
         return float(self._distance_field[r, c])
 
     def _observe(self) -> dict[str, np.ndarray]:
-        frame = self.world.render(depth=self.with_depth or self.with_voxels)
+        if self.rgb:
+            frame = self.world.render(depth=self.with_depth or self.with_voxels)
+        else:  # the same depth without drawing the colour images (World.render_depth)
+            frame = {K.DEPTH: self.world.render_depth()}
         self._last_frame = frame
-        obs = {
-            K.LEFT: frame[K.LEFT],
-            K.RIGHT: frame[K.RIGHT],
-            K.GOAL: goal_in_robot_frame(self._pose, self.episode.goal),
-        }
+        obs = {K.GOAL: goal_in_robot_frame(self._pose, self.episode.goal)}
+        if self.rgb:
+            obs = {K.LEFT: frame[K.LEFT], K.RIGHT: frame[K.RIGHT], **obs}
         if self.with_depth:
             obs[K.DEPTH] = frame[K.DEPTH].astype(np.float32)
         if self.with_voxels:

@@ -58,6 +58,7 @@ class World:
         w, h = camera.width, camera.height
         self._rgb = np.zeros((h, 2 * w, 3), dtype=np.uint8)  # (H, 2W, 3) both cameras, bottom-up
         self._zbuf = np.zeros((h, 2 * w), dtype=np.float32)  # (H, 2W) z-buffer in [0, 1]
+        self._zbuf_left = np.zeros((h, w), dtype=np.float32)  # render_depth's: the left camera only
         self._opt = mujoco.MjvOption()
         self._opt.geomgroup[:] = 0
         for g in RENDER_GROUPS:
@@ -229,6 +230,36 @@ class World:
             z = self._zbuf[::-1, :w].astype(np.float64)
             out["depth"] = (near / (1.0 - z * (1.0 - near / far))).astype(np.float32)
         return out
+
+    def render_depth(self) -> np.ndarray:
+        """The left camera's metric depth alone, (H, W) float32 metres: equal to ``render()["depth"]``.
+
+        For image-free collection (voxels need depth, not RGB): one camera instead of two, drawn
+        in segmentation mode (flat colours: no lighting, textures, shadows or reflections), which
+        leaves the z-buffer unchanged and costs several times less on a software renderer.
+        """
+        self._ensure_render()
+        self._sync(self._pose)
+        m, d, scn, ctx = self.model, self.data, self._scn, self._render_ctx.ctx  # type: ignore[union-attr]
+        w, h = self.camera.width, self.camera.height
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, ctx)
+        self._cam.fixedcamid = self._built.camera_ids[0]  # type: ignore[union-attr]
+        mujoco.mjv_updateScene(m, d, self._opt, self._pert, self._cam, mujoco.mjtCatBit.mjCAT_ALL, scn)
+        flags = (mujoco.mjtRndFlag.mjRND_SEGMENT, mujoco.mjtRndFlag.mjRND_SHADOW,
+                 mujoco.mjtRndFlag.mjRND_REFLECTION, mujoco.mjtRndFlag.mjRND_SKYBOX)
+        saved = [int(scn.flags[f]) for f in flags]
+        scn.flags[flags[0]] = 1
+        for f in flags[1:]:
+            scn.flags[f] = 0
+        try:
+            mujoco.mjr_render(mujoco.MjrRect(0, 0, w, h), scn, ctx)
+        finally:  # the scene is shared with render(): give it its shading back
+            for f, value in zip(flags, saved):
+                scn.flags[f] = value
+        mujoco.mjr_readPixels(None, self._zbuf_left, mujoco.MjrRect(0, 0, w, h), ctx)
+        near, far = self.camera.znear, self.camera.zfar
+        z = self._zbuf_left[::-1].astype(np.float64)
+        return (near / (1.0 - z * (1.0 - near / far))).astype(np.float32)
 
     def randomize_lights(self, seed: int | None) -> None:
         """Randomise light colour and intensity (domain randomisation), deterministic from ``seed``.

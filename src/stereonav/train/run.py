@@ -110,6 +110,14 @@ def train_method(*, method: str, data: Path, out: Path, preset: Preset, modular:
         _seed_everything(preset.train.seed)
         model = build_training_model(method, preset, camera, grid, grid_n)
         stages = plan_stages(method, preset.train, modular=modular, grid_n=grid_n, model=model)
+        from stereonav.datasets.schema import missing_keys_message
+        from stereonav.train.stages import method_keys
+
+        # e.g. an image method on an image-free dataset: refused before anything is written
+        needed = tuple(dict.fromkeys([*method_keys(method), *(k for s in stages for k in s.keys)]))
+        problem = missing_keys_message(probe.meta, needed, data, needed_by=f"training {method!r}")
+        if problem:
+            raise DatasetError(problem)
         config = run_config(method, data, preset, modular, grid_n, dist.world_size, str(dist.device), stages)
 
         # config.json: checked against the saved one on --resume, written by rank 0 before any epoch.

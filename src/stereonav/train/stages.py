@@ -63,6 +63,16 @@ _KEYS: dict[tuple[str, str], tuple[str, ...]] = {
 }
 
 
+def method_keys(method: str) -> tuple[str, ...]:
+    """Every batch key some stage of ``method`` reads: what a dataset must hold to train it fully.
+
+    An ``snn`` trained with its image stages at zero epochs still needs images to be of any use
+    (its perception would be untrained), so this is what the dataset is checked against.
+    """
+    keys = [k for (m, _), ks in _KEYS.items() if m == method for k in ks]
+    return tuple(dict.fromkeys(keys))
+
+
 def stage_keys(method: str, stage: str, model=None) -> tuple[str, ...]:
     """The batch keys for ``stage`` of ``method``: the model's own answer if it has one, else the table."""
     fn = getattr(model, "batch_keys", None)
