@@ -512,6 +512,9 @@ def plot_scene_trajectories(
                 ax.scatter([r["goal"][0]], [r["goal"][1]], marker="*", s=110, color="gold", edgecolor="black", linewidth=0.6, zorder=5)
             if not ok and len(traj):
                 ax.scatter([traj[-1, 0]], [traj[-1, 1]], marker="x", s=30, color=cmaps[False](1.0), linewidth=1.4, zorder=4)
+            if r.get("outcome") and len(traj):  # why it ended, where the caller knows (the demo)
+                ax.annotate(str(r["outcome"]), (traj[-1, 0], traj[-1, 1]), xytext=(5, 5), textcoords="offset points",
+                            fontsize=7, color=cmaps[ok](1.0), zorder=6)
         n_ok = sum(bool(r["success"]) for r in recs)
         ax.set_title(f"{method_label(m)} ({m}): {n_ok}/{len(recs)} succeeded", fontsize=10)
         if extent is not None:  # a little margin: markers on the map's edge stay whole
