@@ -1,0 +1,307 @@
+"""``PlannerAgent``: the classical reference method ``planner`` (no learning) behind the Agent protocol.
+
+Per control step::
+
+    voxels = perception(obs)                   # ground truth, SGBM's or SNN's 64³ grid
+    pose   = odometry.update(info["pose"])      # relative to the episode's start pose
+    map   += voxels seen from pose              # EvidenceMap: occupied / seen-free counts
+    path   = A* on the map (unknown = free)     # replanned when blocked, off-path or every k steps
+    (v, ω) = the safe arc closest to a point lookahead metres along the path, else turn in place
+
+**Perception sources** (``perception=``): ``"gt"`` reads the environment's ground-truth voxels
+(``obs["voxels"]``, the ``gt-grid`` upper bound's input); ``"sgbm"`` runs OpenCV SGBM on the
+stereo pair (:func:`stereonav.perception.sgbm.sgbm_voxels`, no learning); ``"snn"`` thresholds the
+finest grid an SNN checkpoint predicts from the stereo pair. Each gives a (64, 64, 64) grid in
+the same frame (docs/conventions.md: it hangs off the left camera), so everything after it is
+shared.
+
+**Odometry.** The robot's pose relative to its pose at the start of the episode. In simulation
+wheel odometry is exact, so it is read from ``info["pose"]`` (the one privileged value the
+planner uses; it never sees the scene's map). ``odometry_noise = (σ_t, σ_r)`` perturbs every
+step's increment: σ_t metres of error per metre driven (forward and sideways), σ_r radians per
+radian turned plus σ_t radians per metre driven, drawn from a generator seeded per episode, so
+that drift accumulates as it would on real wheels. The goal comes from the observation
+(``obs["goal"]``, robot frame) and is placed on the map through the same odometry.
+"""
+
+from __future__ import annotations
+
+import math
+import zlib
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from stereonav.constants import GOAL, LEFT, RIGHT, VOXELS
+from stereonav.geometry.camera import CameraSpec
+from stereonav.geometry.grid import GridSpec
+from stereonav.geometry.robot import RobotSpec
+from stereonav.navigation import planner as P
+from stereonav.navigation.geodesic import inflate, line_of_sight
+from stereonav.navigation.occupancy import OccupancyMap
+
+PERCEPTIONS = ("gt", "sgbm", "snn")
+"""Where the planner's voxels come from: ground truth, OpenCV SGBM, an SNN checkpoint."""
+
+
+@dataclass
+class PlannerConfig:
+    """Parameters of the classical planner (chosen on validation episodes, docs/policy.md)."""
+
+    robot: RobotSpec = field(default_factory=RobotSpec)
+    map_size: float = 30.0
+    """Metres: side of the square map centred on the start (episodes are at most 10 m geodesic)."""
+    map_resolution: float = 0.05
+    """Metres per cell of the fused map (half a voxel, so a rotated voxel covers its cells)."""
+    plan_window: float = 4.0
+    """Metres of map kept around the box spanned by the robot and the goal for A* (bounds its cost)."""
+    miss_weight: float = 0.0
+    """A cell is an obstacle while hits > miss_weight · misses; 0 = once seen occupied, always."""
+    plan_margins: tuple[float, ...] = (0.1, 0.05, 0.0)
+    """Metres added to the radius for A*, tried in turn (the first that finds a path wins)."""
+    safety_margin: float = 0.04
+    """Metres added to the radius for the arcs' safety check (≥ half a map cell's diagonal)."""
+    snap_distance: float = 0.4
+    """Metres a start or goal inside inflated obstacles may be moved onto free space for A*."""
+    lookahead: float = 0.8
+    """Metres along the path to the point the robot turns towards in place (pulled back until in sight)."""
+    horizon: float = 1.0
+    """Seconds each candidate arc is followed when scored."""
+    n_v: int = 4
+    n_w: int = 11
+    lateral_weight: float = 1.0
+    """Metres of progress an arc gives up per metre its end lies off the path."""
+    heading_weight: float = 0.1
+    """Metres of progress an arc gives up per radian its end heading differs from the path's."""
+    replan_every: int = 5
+    """Steps between unconditional replans (a path is also replanned when blocked or left)."""
+    replan_distance: float = 0.3
+    """Metres from the path beyond which it is replanned."""
+    stop_distance: float = 0.2
+    """Metres: stand still inside this distance of the goal (the success radius is 0.36 m)."""
+    odometry_noise: tuple[float, float] = (0.0, 0.0)
+    """(σ_t m/m, σ_r rad/rad) of the simulated wheel odometry; (0, 0) is exact."""
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if not (self.map_resolution > 0 and self.plan_window > 0):
+            raise ValueError("PlannerConfig needs map_resolution > 0 and plan_window > 0")
+        if not self.plan_margins or min(self.plan_margins) < 0:
+            raise ValueError("plan_margins must be a non-empty tuple of margins >= 0")
+        if len(self.odometry_noise) != 2 or min(self.odometry_noise) < 0:
+            raise ValueError(f"odometry_noise must be (σ_t, σ_r) >= 0, got {self.odometry_noise}")
+        for name in ("lookahead", "horizon", "replan_distance"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"PlannerConfig.{name} must be > 0")
+        if self.replan_every < 1:
+            raise ValueError("PlannerConfig.replan_every must be >= 1")
+
+
+class WheelOdometry:
+    """The pose relative to the episode's start, from the true poses, with optional per-step noise."""
+
+    def __init__(self, noise: tuple[float, float] = (0.0, 0.0)) -> None:
+        self.noise = (float(noise[0]), float(noise[1]))
+        self._start = np.zeros(3)
+        self._last = np.zeros(3)
+        self.pose = np.zeros(3)
+        self._rng = np.random.default_rng(0)
+
+    def reset(self, pose, seed: int = 0) -> np.ndarray:
+        self._start = np.asarray(pose, dtype=np.float64).copy()
+        self._last = self._start.copy()
+        self.pose = np.zeros(3)
+        self._rng = np.random.default_rng(seed)
+        return self.pose.copy()
+
+    def update(self, pose) -> np.ndarray:
+        pose = np.asarray(pose, dtype=np.float64)
+        if self.noise == (0.0, 0.0):
+            self.pose = P.relative_pose(self._start, pose)  # exact: no drift from summing increments
+        else:
+            step = P.relative_pose(self._last, pose)
+            dist, turn = math.hypot(step[0], step[1]), abs(step[2])
+            st, sr = self.noise
+            noisy = step + self._rng.normal(0.0, 1.0, 3) * [st * dist, st * dist, sr * turn + st * dist]
+            self.pose = P.compose_pose(self.pose, noisy)
+        self._last = pose.copy()
+        return self.pose.copy()
+
+
+# -- perception sources ---------------------------------------------------------------------------
+
+
+class GroundTruthVoxels:
+    """The environment's ground-truth voxels (``obs["voxels"]``)."""
+
+    needs = (VOXELS,)
+
+    def __call__(self, obs: dict) -> np.ndarray:
+        if VOXELS not in obs:
+            raise KeyError("the planner with perception 'gt' needs the ground-truth VOXELS observation "
+                           "(an environment made with with_voxels=True)")
+        return np.asarray(obs[VOXELS])
+
+
+class SGBMVoxels:
+    """OpenCV SGBM on the stereo pair → depth → voxels (the ``sgbm`` method's grid, no learning)."""
+
+    needs = ()
+
+    def __init__(self, camera: CameraSpec, grid: GridSpec, params=None) -> None:
+        from stereonav.perception.sgbm import SGBMParams
+
+        self.camera, self.grid = camera, grid
+        self.params = params or SGBMParams.for_camera(camera)
+
+    def __call__(self, obs: dict) -> np.ndarray:
+        from stereonav.perception.sgbm import sgbm_voxels
+
+        return sgbm_voxels(np.asarray(obs[LEFT]), np.asarray(obs[RIGHT]), self.camera, self.grid, self.params)
+
+
+class SNNVoxels:
+    """The finest occupancy grid an SNN checkpoint predicts from the stereo pair, thresholded."""
+
+    needs = ()
+
+    def __init__(self, model, threshold: float = 0.5) -> None:
+        import torch
+
+        self.model = model.eval()
+        self.threshold = float(threshold)
+        self.size = max(model.output_sizes)
+        self._torch = torch
+
+    def __call__(self, obs: dict) -> np.ndarray:
+        torch = self._torch
+        batch = {k: torch.from_numpy(np.ascontiguousarray(obs[k]))[None] for k in (LEFT, RIGHT)}
+        with torch.inference_mode():
+            prob = self.model.predict_voxels(batch, only_finest=True)[self.size][0]
+        return (prob.float().cpu().numpy() > self.threshold).astype(np.uint8)
+
+
+# -- the agent ------------------------------------------------------------------------------------
+
+
+class PlannerAgent:
+    """Voxels → odometry-fused 2-D map → A* → safe-arc follower (Agent protocol)."""
+
+    privileged = False  # never given the scene's map; reads only info["pose"] as wheel odometry
+
+    def __init__(self, perception: Callable[[dict], np.ndarray], camera: CameraSpec | None = None,
+                 grid: GridSpec | None = None, config: PlannerConfig | None = None) -> None:
+        from stereonav.sim.builder import robot_top
+
+        self.config = config or PlannerConfig()
+        self.camera = camera or CameraSpec()
+        self.grid = grid or GridSpec()
+        self.perception = perception
+        self.needs = tuple(getattr(perception, "needs", ()))
+        self.grid_n = self.grid.n
+        self.resolution = self.camera.resolution
+        robot = self.config.robot
+        self.top = robot_top(self.camera, robot)  # obstacles above the mast cannot be hit
+        # The floor (and anything on it) comes into view this far from the camera; closer cells
+        # are never cleared, so remembered low obstacles there stay.
+        self.min_clear_range = self.camera.mount_height / math.tan(math.radians(self.camera.vfov_deg) / 2)
+        self.arcs = P.candidate_arcs(robot.v_max, robot.w_max, self.config.n_v, self.config.n_w)
+        self.odometry = WheelOdometry(self.config.odometry_noise)
+        self.reset({})
+
+    # -- Agent protocol -----------------------------------------------------------------------
+    def reset(self, info: dict[str, Any]) -> None:
+        cfg = self.config
+        self.map = P.EvidenceMap(cfg.map_size, cfg.map_resolution)
+        seed = zlib.crc32(f"{cfg.seed}:{info.get('scene')}:{info.get('episode_id')}".encode())
+        self.odometry.reset(info.get("pose", np.zeros(3)), seed=seed)
+        self.path: np.ndarray | None = None
+        self._since_plan = math.inf
+        self.steps = 0
+        self.replans = 0
+        self.turns_in_place = 0
+
+    def act(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
+        cfg, robot = self.config, self.config.robot
+        if "pose" not in info:
+            raise KeyError("the planner reads wheel odometry from info['pose']")
+        pose = self.odometry.update(info["pose"])
+        self.observe(pose, self.perception(observation))
+        goal = P.goal_to_map(pose, observation[GOAL])
+        self.steps += 1
+        if math.hypot(*(goal - pose[:2])) <= cfg.stop_distance:
+            return np.zeros(2, dtype=np.float32)
+        occ = self.map.occupancy_map(cfg.miss_weight)
+        self._maybe_replan(occ, pose, goal)
+        safety = self._safety_map(occ, pose)
+        path = self.path if self.path is not None else np.stack([pose[:2], goal])  # none: straight at the goal
+        choice = P.choose_arc(pose, path, safety, self.arcs, robot.control_period, cfg.horizon, robot.w_max,
+                              cfg.lateral_weight, cfg.heading_weight, turn_towards=self._target(safety, pose, path))
+        self.turns_in_place += int(choice.turned_in_place)
+        return robot.clip_action(choice.action).astype(np.float32)
+
+    # -- pieces -------------------------------------------------------------------------------
+    def observe(self, pose, voxels: np.ndarray) -> None:
+        """Add one frame's voxels, seen from the odometry ``pose``, to the map."""
+        cols = P.obstacle_columns(voxels, self.grid, self.top)
+        offset, res = self.camera.baseline / 2.0, self.config.map_resolution
+        hit = P.robot_to_map(pose, P.columns_to_robot_points(cols, self.grid, offset, res))
+        free = None
+        if self.config.miss_weight > 0:
+            seen = P.visible_free_columns(cols, self.grid, math.radians(self.camera.hfov_deg), self.min_clear_range)
+            free = P.robot_to_map(pose, P.columns_to_robot_points(seen, self.grid, offset, res))
+        self.map.add(hit, free)
+
+    def _plan_map(self, occ: OccupancyMap, pose: np.ndarray, goal: np.ndarray) -> OccupancyMap:
+        """The part of the map A* searches: the robot–goal box grown by ``plan_window`` metres."""
+        pad = self.config.plan_window
+        lo = np.minimum(pose[:2], goal) - pad
+        hi = np.maximum(pose[:2], goal) + pad
+        (r0, c0), (r1, c1) = occ.world_to_cell(lo), occ.world_to_cell(hi) + 1
+        rows, cols = occ.grid.shape
+        r0, c0, r1, c1 = max(r0, 0), max(c0, 0), min(r1, rows), min(c1, cols)
+        origin = (occ.origin[0] + c0 * occ.resolution, occ.origin[1] + r0 * occ.resolution)
+        return OccupancyMap(occ.grid[r0:r1, c0:c1], origin, occ.resolution)
+
+    def _maybe_replan(self, occ: OccupancyMap, pose: np.ndarray, goal: np.ndarray) -> None:
+        cfg = self.config
+        self._since_plan += 1
+        # Without a path (none found) wait for the periodic replan: a failing A* floods the map.
+        need = self._since_plan >= cfg.replan_every
+        plan_map = self._plan_map(occ, pose, goal)
+        if not need and self.path is not None:
+            _, lateral = P.project_on_path(self.path, pose[:2])
+            # On the map A* saw, at its smallest margin; the last leg may end on a snapped goal.
+            blocked = inflate(plan_map, cfg.robot.radius + min(cfg.plan_margins))
+            legs = self.path[:-1] if len(self.path) > 2 else self.path
+            need = lateral > cfg.replan_distance or P.path_blocked(blocked, legs)
+        if need:
+            self.path = P.plan_on_map(plan_map, pose[:2], goal, cfg.robot.radius, cfg.plan_margins,
+                                      cfg.snap_distance)
+            self._since_plan = 0
+            self.replans += 1
+
+    def _safety_map(self, occ: OccupancyMap, pose: np.ndarray) -> OccupancyMap:
+        """The map inflated for the arc check; shrunk when the robot already stands in the inflation.
+
+        The fused map over-approximates obstacles, so the robot can end up inside the margin of
+        one; with the full margin every arc would then look unsafe and it would spin for ever.
+        """
+        radius = self.config.robot.radius
+        for r in (radius + self.config.safety_margin, radius, 0.5 * radius):
+            blocked = inflate(occ, r)
+            if blocked.is_free(pose[:2]):
+                return blocked
+        return blocked
+
+    def _target(self, safety: OccupancyMap, pose: np.ndarray, path: np.ndarray) -> np.ndarray:
+        """The farthest point up to ``lookahead`` metres along the path that the robot can see (turn-in-place aim)."""
+        s, _ = P.project_on_path(path, pose[:2])
+        ahead = self.config.lookahead
+        while ahead > 0.15:
+            target = P.point_at(path, s + ahead)
+            if line_of_sight(safety, pose[:2], target):
+                return target
+            ahead -= 0.1
+        return P.point_at(path, s + ahead)
