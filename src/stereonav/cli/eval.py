@@ -19,6 +19,10 @@ def configure(p: argparse.ArgumentParser) -> None:
         default=["novel"],
         help="seen | novel | all | scene names | procedural:STYLE:SEED (N episodes sampled from the name)",
     )
+    p.add_argument("--episode-set", choices=("test", "val"), default="test",
+                   help="test: the fixed episodes (final numbers only); val: validation episodes from their own "
+                        "seed stream, for choosing recipes (with --scenes val: the seen scenes and six procedural "
+                        "ones; docs/policy.md)")
     p.add_argument("--episodes-per-scene", type=int, default=10, help="episodes per scene (the fixed ones, in order)")
     p.add_argument("--out", required=True, type=Path, help="output directory (resumes if it holds episodes.jsonl)")
     p.add_argument("--resolution", nargs=2, type=int, default=None, metavar=("W", "H"),
@@ -41,13 +45,20 @@ def run(args: argparse.Namespace) -> int:
         raise StereoNavError("--episodes-per-scene must be at least 1")
     if args.max_steps < 1:
         raise StereoNavError("--max-steps must be at least 1")
-    scenes = resolve_scenes(args.scenes)
+    if args.scenes == ["val"]:
+        from stereonav.envs.episodes import validation_scenes
+
+        if args.episode_set != "val":
+            raise StereoNavError("--scenes val is the validation set: use it with --episode-set val")
+        scenes = validation_scenes()
+    else:
+        scenes = resolve_scenes(args.scenes)
     agent = make_agent(args.method, args.checkpoint)
     resolution = tuple(args.resolution) if args.resolution else tuple(getattr(agent, "resolution", (336, 188)))
     records = evaluate(
         lambda: agent, args.method, scenes, args.episodes_per_scene, args.out, resolution=resolution,
         progress=not args.no_progress and not args.json,
-        end_on_collision=args.collisions == "end", max_steps=args.max_steps,
+        end_on_collision=args.collisions == "end", max_steps=args.max_steps, episode_set=args.episode_set,
     )
     records = [r for r in records if r["scene"] in scenes]
     summary = summarize(records)
@@ -56,6 +67,7 @@ def run(args: argparse.Namespace) -> int:
     summary["resolution"] = list(resolution)
     summary["collisions"] = args.collisions
     summary["max_steps"] = args.max_steps
+    summary["episode_set"] = args.episode_set
     (args.out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     if args.json:
         json.dump(summary, sys.stdout)

@@ -113,6 +113,36 @@ def episodes_for_scene(scene: str, n: int | None = None, world=None) -> list[Epi
     return eps if n is None else eps[:n]
 
 
+VALIDATION_STREAM = "val"
+"""Seed stream of validation episodes: disjoint draws from the fixed test episodes (``eval``) and the
+demonstrations (``demo``)."""
+VALIDATION_PROCEDURAL = tuple(f"procedural:{style}:{seed}" for style, seed in
+                              (("apartment", 9100), ("apartment", 9101), ("office", 9110), ("office", 9111),
+                               ("cafe", 9120), ("cafe", 9121)))
+"""Procedural validation scenes, two of every style (offices and cafés included); their layouts
+come from seeds no named scene uses, their textures and meshes from every pool."""
+EPISODE_SETS = ("test", "val")
+"""``test``: the 130 fixed episodes (final numbers only); ``val``: validation episodes, for choosing
+recipes and checkpoints (docs/policy.md)."""
+
+
+def validation_scenes() -> list[str]:
+    """The scenes of the validation set: the 5 seen scenes and :data:`VALIDATION_PROCEDURAL`."""
+    from stereonav.sim.scenes import scenes_for_split
+
+    return scenes_for_split("seen") + list(VALIDATION_PROCEDURAL)
+
+
+def validation_episodes_for_scene(scene: str, n: int, world=None) -> list[Episode]:
+    """``n`` validation episodes of ``scene``, sampled from the ``val`` stream (never the test episodes)."""
+    if world is None:
+        from stereonav.sim.world import World
+
+        world = World()
+    world.load(scene)
+    return generate_episodes(scene, world.occupancy_map(), n, stream=VALIDATION_STREAM)
+
+
 def save_episodes(path: Path, scene: str, episodes: list[Episode]) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     payload = {"version": EPISODES_VERSION, "scene": scene, "episodes": [e.to_dict() for e in episodes]}

@@ -111,12 +111,17 @@ def evaluate(
     progress: bool = True,
     end_on_collision: bool = True,
     max_steps: int = 500,
+    episode_set: str = "test",
 ) -> list[dict]:
-    """Evaluate and return all records (old and new) of ``out_dir/episodes.jsonl``."""
+    """Evaluate and return all records (old and new) of ``out_dir/episodes.jsonl``.
+
+    ``episode_set``: ``test`` = the fixed episodes of each scene; ``val`` = validation episodes
+    sampled from their own stream (:func:`~stereonav.envs.episodes.validation_episodes_for_scene`).
+    """
     from tqdm import tqdm
 
     from stereonav.envs import PointNavEnv
-    from stereonav.envs.episodes import episodes_for_scene
+    from stereonav.envs.episodes import EPISODE_SETS, episodes_for_scene, validation_episodes_for_scene
     from stereonav.sim.scenes import get_scene
     from stereonav.sim.world import World
 
@@ -126,9 +131,12 @@ def evaluate(
     records = read_records(path)
     _rewrite_clean(path, records)  # drops a torn last line before appending
     done = {(r["scene"], r["episode_id"]) for r in records}
-    rules = {"end_on_collision": bool(end_on_collision), "max_steps": int(max_steps)}
+    if episode_set not in EPISODE_SETS:
+        raise ValueError(f"episode_set must be one of {EPISODE_SETS}, got {episode_set!r}")
+    rules = {"end_on_collision": bool(end_on_collision), "max_steps": int(max_steps), "episode_set": episode_set}
     for r in records:  # a resumed file must have been made under the same episode rules
-        old = {k: r.get(k, default) for k, default in (("end_on_collision", True), ("max_steps", rules["max_steps"]))}
+        old = {k: r.get(k, default) for k, default in (("end_on_collision", True), ("max_steps", rules["max_steps"]),
+                                                        ("episode_set", "test"))}
         if old != rules:
             from stereonav.errors import StereoNavError
 
@@ -142,7 +150,10 @@ def evaluate(
     world = World(CameraSpec(*resolution), RobotSpec())
     plan = []
     for scene in scenes:
-        eps = episodes_for_scene(scene, episodes_per_scene, world=world)
+        if episode_set == "val":
+            eps = validation_episodes_for_scene(scene, episodes_per_scene, world=world)
+        else:
+            eps = episodes_for_scene(scene, episodes_per_scene, world=world)
         plan.extend((scene, ep) for ep in eps if (scene, ep.episode_id) not in done)
     bar = tqdm(total=len(plan), desc=f"eval {method}", unit="ep", disable=not progress, dynamic_ncols=True)
     envs: dict[str, object] = {}

@@ -49,6 +49,16 @@ class LearnedAgent:
         self.robot = robot or RobotSpec()
         self.method = cfg.method
         self.needs_voxels = self.method == "gt-grid"
+        self.memory = getattr(cfg, "memory", "none")
+        if self.memory != "none" and not self.needs_voxels:
+            raise ValueError(f"memory {self.memory!r} fuses the voxel observation, which only gt-grid reads at "
+                             f"inference; {self.method!r} was configured with it")
+        self._fusion = None
+        if self.memory == "fused":
+            from stereonav.geometry.fusion import GridFusion
+
+            self._fusion = GridFusion(grid, camera.baseline / 2.0, getattr(cfg, "memory_horizon", None))
+        self._start_pose = None
         if bf16 is None:
             bf16 = self.method in _BF16_METHODS and cpu_has_amx_bf16()
         self.bf16 = bool(bf16)
@@ -60,7 +70,12 @@ class LearnedAgent:
             self.model = model.eval()
 
     def reset(self, info: dict[str, Any]) -> None:
-        """Nothing to reset: the policy is reactive (the paper drops the LSTM)."""
+        """A new episode: forget the fused grids (the paper's policy is reactive and keeps nothing)."""
+        if self._fusion is not None:
+            self._fusion.reset()
+            if info is None or "pose" not in info:
+                raise KeyError("a fused-memory agent needs info['pose'] at reset (its odometry origin)")
+            self._start_pose = np.asarray(info["pose"], dtype=np.float64)
 
     def _image(self, obs: dict, key: str) -> torch.Tensor:
         if key not in obs:
@@ -73,7 +88,15 @@ class LearnedAgent:
             raise ValueError(f"{key} image must be uint8, got {img.dtype}")
         return torch.from_numpy(np.ascontiguousarray(img))[None]  # (1, H, W, 3)
 
-    def batch(self, obs: dict) -> dict[str, torch.Tensor]:
+    def _odometry(self, info: dict[str, Any] | None) -> np.ndarray:
+        """The pose relative to the episode start (wheel odometry; exact in simulation)."""
+        if info is None or "pose" not in info or self._start_pose is None:
+            raise KeyError("a fused-memory agent needs info['pose'] every step and reset() at the episode start")
+        from stereonav.datasets.schema import odometry_from_poses
+
+        return odometry_from_poses(np.stack([self._start_pose, np.asarray(info["pose"], dtype=np.float64)]))[1]
+
+    def batch(self, obs: dict, info: dict[str, Any] | None = None) -> dict[str, torch.Tensor]:
         goal = np.asarray(obs.get(GOAL), dtype=np.float32) if GOAL in obs else None
         if goal is None or goal.shape != (3,):
             raise ValueError(f"observation needs {GOAL!r} of shape (3,), got {None if goal is None else goal.shape}")
@@ -87,11 +110,13 @@ class LearnedAgent:
             vox = np.asarray(obs[VOXELS])
             if vox.shape != self.grid.shape:
                 raise ValueError(f"{VOXELS} has shape {vox.shape}, expected {self.grid.shape}")
+            if self._fusion is not None:
+                vox = self._fusion.update(vox, self._odometry(info))
             batch[VOXELS] = torch.from_numpy(np.ascontiguousarray(vox))[None]
         return batch
 
     def act(self, observation: dict[str, np.ndarray], info: dict[str, Any] | None = None) -> np.ndarray:
-        batch = self.batch(observation)
+        batch = self.batch(observation, info)
         with torch.inference_mode(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.bf16):
             action = self.model.predict_action(batch)[0].float().cpu().numpy()
         if not np.all(np.isfinite(action)):

@@ -15,12 +15,12 @@ returns (B, 2) actions (it needs only the observation keys of the method).
 from __future__ import annotations
 
 import torch
-import torch.nn.functional as F
 from torch import nn
 
 from stereonav.constants import ACTION, GOAL, LEFT, RIGHT, VOXELS
 from stereonav.perception.blocks import check_image_size, images_to_tensor, imagenet_normalize
 from stereonav.perception.losses import max_pool_grid
+from stereonav.policy.action_head import decode, head_loss, head_outputs
 from stereonav.policy.configuration import PolicyConfig
 from stereonav.policy.modules import PolicyModule
 
@@ -44,7 +44,8 @@ class NavModel(nn.Module):
         if not isinstance(config, self.config_class):
             raise TypeError(f"{type(self).__name__} needs a {self.config_class.__name__}, got {type(config).__name__}")
         self.config = config
-        self.policy = PolicyModule(goal_features=config.goal_features, hidden=config.hidden)
+        self.policy = PolicyModule(goal_features=config.goal_features, hidden=config.hidden,
+                                   out_features=head_outputs(config.head, config.action_bins), norm=config.norm)
 
     # ---- stage ------------------------------------------------------------------------------
     @property
@@ -107,21 +108,22 @@ class NavModel(nn.Module):
         raise NotImplementedError
 
     def _act(self, h_o: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        """The head's raw output: (B, 2) for regression, (B, K) bin logits for classification."""
         if h_o.shape[0] != goal.shape[0]:
             raise ValueError(f"batch sizes differ: {h_o.shape[0]} observations but {goal.shape[0]} goals")
         return self.policy(h_o, goal)
 
     def predict_action(self, batch: dict) -> torch.Tensor:
         """(B, 2) actions from the observation; call under ``torch.inference_mode()`` and ``eval()``."""
-        return self._act(self.obstacle_features(batch), self.goal(batch))
+        out = self._act(self.obstacle_features(batch), self.goal(batch))
+        return decode(self.config.head, self.config.action_bins, out)
 
     def policy_loss(self, batch: dict, h_o: torch.Tensor) -> tuple[torch.Tensor, dict[str, float]]:
         pred = self._act(h_o, self.goal(batch))
         target = self.action(batch)
         if pred.shape[0] != target.shape[0]:
             raise ValueError(f"batch sizes differ: {pred.shape[0]} predictions vs {target.shape[0]} actions")
-        mse = F.mse_loss(pred.float(), target)
-        return mse, {"mse": float(mse.detach())}
+        return head_loss(self.config.head, self.config.action_bins, pred, target)
 
     def forward(self, batch: dict) -> tuple[torch.Tensor, dict[str, float]]:
         """Default: behaviour cloning of the whole network (the ``policy`` stage)."""

@@ -15,6 +15,9 @@ from stereonav.geometry.camera import CameraSpec
 from stereonav.geometry.grid import GridSpec
 
 
+MEMORIES = ("none", "fused")
+
+
 @dataclass
 class PolicyConfig:
     """Fields common to every method: the sensor, the grid, the policy MLP, the training stage."""
@@ -31,6 +34,22 @@ class PolicyConfig:
     hidden: tuple[int, int, int] = (256, 128, 64)
     """Hidden widths of the policy MLP's first three FC layers."""
     goal_features: int = 16
+    norm: str = "batch"
+    """Normalisation after each hidden FC layer of the policy MLP: ``batch`` (BatchNorm1d, the
+    paper), ``layer`` (LayerNorm) or ``none`` (docs/policy.md)."""
+    head: str = "regression"
+    """The action head: ``regression`` (MSE on (v, ω), the paper) or ``classification`` (joint
+    (v, ω) bins, cross-entropy, arg-max decoding; :mod:`stereonav.policy.action_head`)."""
+    v_bins: int = 5
+    """Bins of v over [0, v_max] of the classification head."""
+    w_bins: int = 9
+    """Bins of ω over [-w_max, w_max] of the classification head."""
+    memory: str = "none"
+    """What the obstacle encoder reads: ``none`` (this step's grid, the paper) or ``fused`` (the
+    grids of the episode so far, fused with odometry: :mod:`stereonav.geometry.fusion`). Only for
+    the methods whose policy reads a voxel grid at inference (``gt-grid``)."""
+    memory_horizon: int | None = None
+    """``fused`` memory: remember the obstacles of the last this-many steps (None = the whole episode)."""
     alpha: float = 0.1
     """Weight of the behaviour-cloning MSE in the joint loss L = L_p + α·L_o."""
     stage: str = "policy"
@@ -44,8 +63,23 @@ class PolicyConfig:
         self.hidden = tuple(int(h) for h in self.hidden)
         if self.grid.n % self.policy_grid:
             raise ValueError(f"policy_grid {self.policy_grid} must divide the grid size {self.grid.n}")
+        from stereonav.policy.action_head import HEADS
+        from stereonav.policy.modules import NORMS
+
+        if self.head not in HEADS:
+            raise ValueError(f"unknown action head {self.head!r}; choose one of {', '.join(HEADS)}")
+        if self.norm not in NORMS:
+            raise ValueError(f"unknown policy normalisation {self.norm!r}; choose one of {', '.join(NORMS)}")
+        if self.memory not in MEMORIES:
+            raise ValueError(f"unknown memory {self.memory!r}; choose one of {', '.join(MEMORIES)}")
         if self.stage not in self.stages:
             raise ValueError(f"stage {self.stage!r} is not one of {self.stages} for method {self.method!r}")
+
+    @property
+    def action_bins(self):
+        from stereonav.policy.action_head import ActionBins
+
+        return ActionBins(self.v_bins, self.w_bins)
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {}

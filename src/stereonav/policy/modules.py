@@ -4,10 +4,11 @@
   ReLU in between; on 64³ kernel 4, stride 2, no padding (64 → 31 → 14 → 6 → 2), so 32·2³ = 256
   features. The 16³ and 4³ variants change kernels/strides so that they also end at 32×2³.
 * :class:`GoalEncoder` — h_g: ``(d, cos θ, sin θ)`` → 16 by one linear layer + ReLU.
-* :class:`PolicyHead` — four FC layers; the first three are followed by BatchNorm1d + ReLU.
-  The last one predicts ``(v, ω)`` and is left linear: a ReLU there could never output a
-  negative turn rate ω (the paper's text puts BN + ReLU after each layer; we read "each" as the
-  hidden ones).
+* :class:`PolicyHead` — four FC layers; the first three are followed by a normalisation
+  (BatchNorm1d in the paper's recipe) + ReLU. The last one is left linear: it predicts ``(v, ω)``
+  (the paper's regression; a ReLU there could never output a negative turn rate ω — the paper's
+  text puts BN + ReLU after each layer; we read "each" as the hidden ones), or the logits of the
+  discretised ``(v, ω)`` bins (:mod:`stereonav.policy.action_head`).
 """
 
 from __future__ import annotations
@@ -65,11 +66,27 @@ class GoalEncoder(nn.Module):
         return self.fc(goal.to(self.fc[0].weight.dtype))
 
 
+NORMS = ("batch", "layer", "none")
+"""Normalisation after each hidden FC layer: ``batch`` (BatchNorm1d, the paper), ``layer``
+(LayerNorm: the same function in training and deployment, no running statistics), ``none``."""
+
+
+def _norm(kind: str, features: int) -> nn.Module:
+    if kind == "batch":
+        return nn.BatchNorm1d(features)
+    if kind == "layer":
+        return nn.LayerNorm(features)
+    if kind == "none":
+        return nn.Identity()
+    raise ValueError(f"unknown policy normalisation {kind!r}; choose one of {', '.join(NORMS)}")
+
+
 class PolicyHead(nn.Module):
-    """h_o ‖ h_g → (v, ω): FC+BN+ReLU ×3, then a linear FC to 2 outputs."""
+    """h_o ‖ h_g → ``out_features``: FC+norm+ReLU ×3, then a linear FC (2 = (v, ω), or the bins' logits)."""
 
     def __init__(
-        self, obstacle_features: int = OBSTACLE_FEATURES, goal_features: int = GOAL_FEATURES, hidden=(256, 128, 64)
+        self, obstacle_features: int = OBSTACLE_FEATURES, goal_features: int = GOAL_FEATURES, hidden=(256, 128, 64),
+        out_features: int = 2, norm: str = "batch",
     ):
         super().__init__()
         if len(hidden) != 3:
@@ -77,22 +94,23 @@ class PolicyHead(nn.Module):
         layers: list[nn.Module] = []
         cin = obstacle_features + goal_features
         for h in hidden:
-            layers += [nn.Linear(cin, h), nn.BatchNorm1d(h), nn.ReLU(inplace=True)]
+            layers += [nn.Linear(cin, h), _norm(norm, h), nn.ReLU(inplace=True)]
             cin = h
-        layers.append(nn.Linear(cin, 2))
+        layers.append(nn.Linear(cin, out_features))
         self.mlp = nn.Sequential(*layers)
 
     def forward(self, h_o: torch.Tensor, h_g: torch.Tensor) -> torch.Tensor:
-        return self.mlp(torch.cat((h_o, h_g.to(h_o.dtype)), dim=1))  # (B, 2)
+        return self.mlp(torch.cat((h_o, h_g.to(h_o.dtype)), dim=1))  # (B, out_features)
 
 
 class PolicyModule(nn.Module):
-    """f_o: (h_o, goal) → action. Owns the goal encoder and the MLP (the obstacle encoder is per method)."""
+    """f_o: (h_o, goal) → action output. Owns the goal encoder and the MLP (the obstacle encoder is per method)."""
 
-    def __init__(self, obstacle_features: int = OBSTACLE_FEATURES, goal_features: int = GOAL_FEATURES, hidden=(256, 128, 64)):
+    def __init__(self, obstacle_features: int = OBSTACLE_FEATURES, goal_features: int = GOAL_FEATURES,
+                 hidden=(256, 128, 64), out_features: int = 2, norm: str = "batch"):
         super().__init__()
         self.goal_encoder = GoalEncoder(goal_features)
-        self.head = PolicyHead(obstacle_features, goal_features, hidden)
+        self.head = PolicyHead(obstacle_features, goal_features, hidden, out_features, norm)
 
     def forward(self, h_o: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
         return self.head(h_o, self.goal_encoder(goal))

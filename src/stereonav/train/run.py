@@ -88,6 +88,7 @@ def train_method(*, method: str, data: Path, out: Path, preset: Preset, modular:
     """Train ``method`` on the dataset in ``data`` into the run directory ``out``; returns fit's summary."""
     import torch
 
+    from stereonav.datasets.grid_dataset import GRID_KEYS, GridDataset
     from stereonav.datasets.torch_dataset import DemoDataset
     from stereonav.train.distributed import broadcast_object, cleanup, init_distributed
     from stereonav.train.stages import plan_stages
@@ -139,11 +140,22 @@ def train_method(*, method: str, data: Path, out: Path, preset: Preset, modular:
         if problem:
             raise CheckpointError(problem)
 
-        def datasets(stage):
+        memory = getattr(model.config, "memory", "none")
+        horizon = getattr(model.config, "memory_horizon", None)
+
+        def make_dataset(split: str, keys):
             # the full grid: the model max-pools to its own size (and checks the shape)
-            train = DemoDataset(data, split="train", keys=stage.keys, grid_n=grid.n)
+            if set(keys) <= set(GRID_KEYS):  # a stage on ground-truth grids: in memory, optionally fused
+                return GridDataset(data, split=split, memory=memory, memory_horizon=horizon,
+                                   progress=preset.train.progress)
+            if memory != "none":
+                raise ValueError(f"memory {memory!r} fuses ground-truth grids; stage keys {keys} read images")
+            return DemoDataset(data, split=split, keys=keys, grid_n=grid.n)
+
+        def datasets(stage):
+            train = make_dataset("train", stage.keys)
             try:
-                val = DemoDataset(data, split="val", keys=stage.keys, grid_n=grid.n)
+                val = make_dataset("val", stage.keys)
             except DatasetError:
                 print(f"[train] note: {data} has no validation episodes; validation skipped", file=sys.stderr)
                 val = None
