@@ -113,3 +113,34 @@ def test_aggregate_by_split_pools_seen_and_novel():
     assert "novel" not in only_seen
     with pytest.raises(ValueError, match="'c' is not in the scene"):
         aggregate_by_split(records(), {"a": "seen", "b": "seen"})
+
+
+def test_difficulty_buckets_at_and_around_the_edges():
+    from stereonav.evaluation.metrics import DIFFICULTY_BUCKETS, difficulty_bucket
+
+    straight, bend, winding = DIFFICULTY_BUCKETS
+    assert difficulty_bucket(5.0, 5.0) == straight
+    assert difficulty_bucket(5.0 * 1.0499, 5.0) == straight
+    assert difficulty_bucket(4.2, 4.0) == bend  # ratio exactly 1.05: the lower edge belongs to the middle
+    assert difficulty_bucket(5.0 * 1.2999, 5.0) == bend
+    assert difficulty_bucket(1.3, 1.0) == winding
+    assert difficulty_bucket(9.0, 3.0) == winding
+    for bad in ((5.0, 0.0), (math.inf, 3.0), (float("nan"), 3.0), (-1.0, 3.0)):
+        with pytest.raises(ValueError):
+            difficulty_bucket(*bad)
+
+
+def test_aggregate_by_difficulty_groups_records_by_their_start_goal_ratio():
+    from stereonav.evaluation.metrics import aggregate_by_difficulty
+
+    def rec(geo, goal_x, success):
+        return {"scene": "s", "episode_id": "e", "geodesic_distance": geo, "start": [0.0, 0.0, 0.0],
+                "goal": [goal_x, 0.0], "success": success, "spl": float(success), "navigation_error": 0.0}
+
+    recs = [rec(4.0, 4.0, True), rec(4.1, 4.0, False), rec(6.0, 4.0, False), rec(8.0, 4.0, True)]
+    by = aggregate_by_difficulty(recs)
+    assert list(by) == ["<1.05", ">=1.3"]  # the empty middle bucket is left out
+    assert by["<1.05"]["SR"] == {"mean": 0.5, "se": pytest.approx(0.5), "n": 2}
+    assert by[">=1.3"]["SR"]["mean"] == 0.5 and by[">=1.3"]["SR"]["n"] == 2
+    with pytest.raises(ValueError, match="geodesic_distance"):
+        aggregate_by_difficulty([{"scene": "s", "episode_id": "x", "start": [0, 0], "goal": [1, 0]}])

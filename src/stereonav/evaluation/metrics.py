@@ -156,3 +156,45 @@ def aggregate_by_split(records: Sequence[Mapping], scene_splits: Mapping[str, st
     if records:
         out["all"] = aggregate(records)
     return out
+
+
+# ----------------------------------------------------------------------------------------------
+# Episode difficulty
+# ----------------------------------------------------------------------------------------------
+
+DIFFICULTY_EDGES: tuple[float, float] = (1.05, 1.3)
+"""Bucket edges of the geodesic / Euclidean start–goal ratio (issue 11)."""
+DIFFICULTY_BUCKETS: tuple[str, ...] = ("<1.05", "1.05-1.3", ">=1.3")
+"""Bucket names, easiest first: near-straight, one bend, winding."""
+
+
+def difficulty_bucket(geodesic_distance: float, euclidean_distance: float) -> str:
+    """The episode's difficulty bucket from ``r = ℓ / e``, geodesic over Euclidean start–goal distance.
+
+    ``"<1.05"`` when r < 1.05 (near-straight), ``"1.05-1.3"`` when 1.05 ≤ r < 1.3, ``">=1.3"`` when
+    r ≥ 1.3 (winding). ``e`` must be > 0 and ``ℓ`` finite (evaluation episodes are 2–10 m, reachable).
+    """
+    ell = _finite_nonnegative(geodesic_distance, "geodesic_distance")
+    e = _finite_nonnegative(euclidean_distance, "euclidean_distance")
+    if math.isinf(ell) or math.isinf(e) or e == 0.0:
+        raise ValueError(f"difficulty needs a finite geodesic and a Euclidean distance > 0, got {ell} and {e}")
+    r = ell / e
+    lo, hi = DIFFICULTY_EDGES
+    return DIFFICULTY_BUCKETS[0] if r < lo else DIFFICULTY_BUCKETS[1] if r < hi else DIFFICULTY_BUCKETS[2]
+
+
+def record_difficulty(record: Mapping) -> str:
+    """:func:`difficulty_bucket` of an episode record (``geodesic_distance``, ``start``, ``goal``)."""
+    for key in ("geodesic_distance", "start", "goal"):
+        if key not in record:
+            raise ValueError(f"episode record {record.get('scene', '?')}/{record.get('episode_id', '?')} has no {key!r}")
+    (sx, sy), (gx, gy) = record["start"][:2], record["goal"][:2]
+    return difficulty_bucket(record["geodesic_distance"], math.hypot(gx - sx, gy - sy))
+
+
+def aggregate_by_difficulty(records: Sequence[Mapping]) -> dict[str, dict[str, dict[str, float]]]:
+    """``{bucket: aggregate(records in it)}`` in :data:`DIFFICULTY_BUCKETS` order; empty buckets left out."""
+    groups: dict[str, list[Mapping]] = {b: [] for b in DIFFICULTY_BUCKETS}
+    for r in records:
+        groups[record_difficulty(r)].append(r)
+    return {b: aggregate(rs) for b, rs in groups.items() if rs}
