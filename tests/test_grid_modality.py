@@ -222,3 +222,46 @@ def test_dagger_on_a_grid_dataset_refuses_a_model_that_drives_from_images(tmp_pa
     with pytest.raises(StereoNavError, match=r"'snn' model drives from left, right images; this is an image-free"):
         collect(tmp_path, CollectConfig(**base, dagger_checkpoint=str(ckpt)), workers=1, progress=False)
     assert episode_files(tmp_path) == []
+
+
+# -- DART ------------------------------------------------------------------------------------------
+def test_dart_executes_noisy_actions_and_stores_the_experts_labels(tmp_path):
+    from stereonav.datasets.reader import read_meta
+    from stereonav.expert import ExpertAgent
+    from stereonav.expert.agent import ExpertConfig
+    from stereonav.geometry.robot import integrate_unicycle
+    from stereonav.sim.world import World
+
+    sigma = (0.1, 0.6)
+    cfg = CollectConfig(scenes=(SCENE,), episodes_per_scene=1, resolution=CAM.resolution, max_steps=300,
+                        modality=S.GRID, dart_noise=sigma)
+    _collect_in_process(tmp_path / "a", cfg)
+    [path] = episode_files(tmp_path / "a")
+    r = EpisodeReader(path)
+    poses, labels, attrs = r.small(K.POSE), r.small(K.ACTION), r.attrs
+    r.close()
+    assert np.allclose(attrs["dart_noise"], sigma) and read_meta(tmp_path / "a")["config"]["dart_noise"] == list(sigma)
+    assert attrs["success"] and len(poses) > 10
+
+    # the motion executed is not the label's ...
+    robot = RobotSpec(control_period=cfg.control_period)
+    predicted = np.array([integrate_unicycle(p, *a, robot.control_period) for p, a in zip(poses[:-1], labels[:-1])])
+    off = np.hypot(*(predicted[:, :2] - poses[1:, :2]).T) + np.abs(np.angle(np.exp(1j * (predicted[:, 2] - poses[1:, 2]))))
+    assert np.mean(off > 1e-3) > 0.8, off
+
+    # ... and the label is what the expert outputs at each state it was in (replayed on the stored poses)
+    world = World(CAM, robot)
+    world.load(SCENE)
+    try:
+        expert = ExpertAgent(ExpertConfig(controller=cfg.expert_controller))
+        expert.reset({"occupancy_map": world.occupancy_map(), "pose": poses[0], "goal_xy": attrs["goal_xy"]})
+        replayed = np.array([robot.clip_action(expert.act({}, {"pose": p})) for p in poses], dtype=np.float32)
+    finally:
+        world.close()
+    assert np.array_equal(replayed, labels)
+
+    # the noise is a function of (seed, scene, episode): a second collection is the same episode
+    _collect_in_process(tmp_path / "b", cfg)
+    [again] = episode_files(tmp_path / "b")
+    with h5py.File(again, "r") as f:
+        assert np.array_equal(f[K.POSE][()], poses) and np.array_equal(f[K.ACTION][()], labels)
