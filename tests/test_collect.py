@@ -129,9 +129,11 @@ def test_sigkill_then_resume_leaves_whole_unique_episodes(tmp_path):
     tmp_left = temporary_files(out)
     assert 1 <= len(killed_with) < 6, "the kill came too late to interrupt the collection"
     # what survived the kill is whole: every visible episode validates
-    partial = validate_dataset(out)
+    partial = validate_dataset(out, allow_partial=True)
     assert partial.ok, [str(p) for p in partial.errors]
     assert partial.episodes == len(killed_with)
+    assert len(partial.missing) == 6 - len(killed_with)
+    assert not validate_dataset(out).ok  # without --allow-partial, an interrupted collection is not valid
 
     done = subprocess.run(_collect_cmd(out, "--resume"), cwd=REPO, env=env, capture_output=True, text=True, timeout=180)
     assert done.returncode == 0, done.stderr

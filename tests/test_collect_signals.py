@@ -92,8 +92,8 @@ def test_killed_collect_leaves_no_process_and_resume_completes(tmp_path, sig):
         assert proc.returncode == 128 + sig, text
         assert "Traceback" not in text and "Exception ignored" not in text, text
         assert temporary_files(out) == [], "the episodes in flight are dropped, not left half-written"
-    partial = validate_dataset(out)
-    assert not partial.errors or all("missing" in p.message for p in partial.errors), [str(p) for p in partial.errors]
+    partial = validate_dataset(out, allow_partial=True)
+    assert partial.ok, [str(p) for p in partial.errors]
 
     done = subprocess.run(_cmd(out, "--resume"), cwd=REPO, env=env, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr

@@ -16,6 +16,9 @@ def configure(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="validate: check structure and the small arrays only, without decompressing every image",
     )
+    p.add_argument("--allow-partial", action="store_true",
+                   help="validate: requested episodes that were never written (an interrupted collection) are a "
+                        "warning, not a failure")
 
 
 def _human_bytes(n: float) -> str:
@@ -31,17 +34,24 @@ def _print_info(info: dict) -> None:
     print(f"dataset {info['root']}  (format v{info['format_version']}, modality {info['modality']}: "
           f"{', '.join(info['frame_keys'])})")
     print(f"  resolution {w}x{h}, grid {info['grid_n']}³, control period {info['control_period']} s")
-    print(f"  {info['episodes']} episodes, {info['frames']} frames")
+    of = f"/{info['requested']}" if info.get("requested") is not None else ""
+    print(f"  {info['episodes']}{of} episodes, {info['frames']} frames"
+          + (f"; {info['missing']} requested episodes missing (collect --resume writes them)" if info.get("missing") else ""))
     for split, c in info["per_split"].items():
         print(f"  {split:5s}: {c.get('episodes', 0)} episodes, {c.get('frames', 0)} frames")
     print("  per scene:")
-    for scene, c in info["per_scene"].items():
+    wanted = info.get("requested_per_scene") or {}
+    for scene in sorted(set(info["per_scene"]) | set(wanted)):
+        c = info["per_scene"].get(scene, {"episodes": 0, "frames": 0})
+        of = f"/{wanted[scene]}" if scene in wanted else ""
         print(
-            f"    {scene:24s} {c['episodes']:4d} episodes ({c.get('train_episodes', 0)} train / "
+            f"    {scene:24s} {str(c['episodes']) + of:>9s} episodes ({c.get('train_episodes', 0)} train / "
             f"{c.get('val_episodes', 0)} val), {c['frames']} frames"
         )
     bpf = info["bytes_per_frame"]
     print(f"  size on disk {_human_bytes(info['size_bytes'])}" + (f", {bpf / 1024:.1f} KB per frame" if bpf else ""))
+    for b in info.get("bad_files", []):
+        print(f"  BAD FILE {b['file']}: {b['error']} (not counted above; dataset validate checks it)")
     if info["temporary_files"]:
         print(f"  {info['temporary_files']} temporary files of unfinished episodes (collect --resume removes them)")
 
@@ -56,8 +66,8 @@ def run(args: argparse.Namespace) -> int:
             sys.stdout.write("\n")
         else:
             _print_info(info)
-        return 0
-    report = validate_dataset(args.dir, full=not args.quick)
+        return 1 if info.get("bad_files") else 0
+    report = validate_dataset(args.dir, full=not args.quick, allow_partial=args.allow_partial)
     if args.json:
         json.dump(report.to_dict(), sys.stdout, indent=1)
         sys.stdout.write("\n")
@@ -67,5 +77,6 @@ def run(args: argparse.Namespace) -> int:
         for p in report.warnings:
             print(f"warning {p}")
         verdict = "OK" if report.ok else f"INVALID ({len(report.errors)} problems)"
-        print(f"{args.dir}: {verdict}: {report.episodes} valid episodes, {report.frames} frames")
+        of = f" of {report.requested} requested" if report.requested is not None else ""
+        print(f"{args.dir}: {verdict}: {report.episodes} valid episodes{of}, {report.frames} frames")
     return 0 if report.ok else 1

@@ -484,6 +484,7 @@ def prepare_output(out: Path, config: CollectConfig, resume: bool) -> tuple[set[
         meta["scenes"] = scenes
         meta["config"] = dict(config.to_dict(), scenes=scenes,
                               episodes_per_scene=max(config.episodes_per_scene, old.get("episodes_per_scene", 0)))
+        meta[S.REQUESTED_FIELD] = requested_episodes(config, meta.get(S.REQUESTED_FIELD))
         write_meta(out, meta)
     else:
         if out.exists() and any(out.iterdir()) and not resume:
@@ -492,8 +493,26 @@ def prepare_output(out: Path, config: CollectConfig, resume: bool) -> tuple[set[
         meta = make_meta(camera, GridSpec(n=config.grid_n), RobotSpec(control_period=config.control_period),
                          list(config.scenes), config.to_dict(), modality=config.modality,
                          frame_keys=config.frame_keys())
+        meta[S.REQUESTED_FIELD] = requested_episodes(config)
         write_meta(out, meta)
     return existing, removed
+
+
+def requested_episodes(config: CollectConfig, before: dict | None = None) -> dict[str, list[list[int]]]:
+    """The episode indices asked of the dataset, ``{scene: [[start, stop), ...]}``: what was asked
+    before, with this collection's added. ``dataset validate`` checks the files against it, so an
+    interrupted collection is not mistaken for a complete one."""
+    spans: dict[str, list[list[int]]] = {s: [list(map(int, r)) for r in rs] for s, rs in (before or {}).items()}
+    first, stop = config.episode_index(0), config.episode_index(config.episodes_per_scene - 1) + 1
+    for scene in config.scenes:
+        merged: list[list[int]] = []
+        for lo, hi in sorted(spans.get(scene, []) + [[first, stop]]):
+            if merged and lo <= merged[-1][1]:
+                merged[-1][1] = max(merged[-1][1], hi)
+            else:
+                merged.append([lo, hi])
+        spans[scene] = merged
+    return spans
 
 
 def refresh_split(out: Path) -> dict[str, list[str]]:

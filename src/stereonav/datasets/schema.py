@@ -51,6 +51,8 @@ FORMAT_VERSION = 1
 """Bump when the layout changes incompatibly; readers refuse versions they do not know."""
 
 META_FILE = "meta.json"
+REQUESTED_FIELD = "requested"
+"""meta.json: the episodes asked for, ``{scene: [[start, stop), ...]}`` (datasets from before it lack it)."""
 SPLIT_FILE = "split.json"
 EPISODES_DIR = "episodes"
 EPISODE_SUFFIX = ".h5"

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from stereonav.datasets import schema as S
 from stereonav.datasets.writer import EpisodeWriter, make_meta, write_meta, write_split
 from stereonav.geometry.camera import CameraSpec
 from stereonav.geometry.grid import GridSpec, voxelize_depth
@@ -87,7 +88,9 @@ def write_synthetic_dataset(
     root = Path(root)
     camera = camera or CameraSpec(64, 48)
     grid = grid or GridSpec()
-    write_meta(root, make_meta(camera, grid, RobotSpec(), list(scenes), {"synthetic": True}))
+    meta = make_meta(camera, grid, RobotSpec(), list(scenes), {"synthetic": True})
+    meta[S.REQUESTED_FIELD] = {scene: [[0, episodes_per_scene]] for scene in scenes}  # as collect records it
+    write_meta(root, meta)
     for scene in scenes:
         for i in range(episodes_per_scene):
             write_synthetic_episode(root, scene, i, frames + i % 2, camera, grid)

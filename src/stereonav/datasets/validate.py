@@ -43,6 +43,10 @@ class ValidationReport:
     frames: int = 0
     errors: list[Problem] = field(default_factory=list)
     warnings: list[Problem] = field(default_factory=list)
+    requested: int | None = None
+    """Episodes meta.json says were asked for (None: a dataset from before that was recorded)."""
+    missing: list[str] = field(default_factory=list)
+    """Requested episodes with no file (an interrupted collection; ``collect --resume`` writes them)."""
 
     @property
     def ok(self) -> bool:
@@ -54,6 +58,8 @@ class ValidationReport:
             "ok": self.ok,
             "episodes": self.episodes,
             "frames": self.frames,
+            "requested": self.requested,
+            "missing": self.missing,
             "errors": [asdict(p) for p in self.errors],
             "warnings": [asdict(p) for p in self.warnings],
         }
@@ -152,8 +158,23 @@ def _check_episode(path: Path, rel: str, meta: dict, full: bool) -> tuple[str | 
         return key, n, problems, attrs
 
 
-def validate_dataset(root: Path, full: bool = True) -> ValidationReport:
-    """Check meta, every episode file, id uniqueness and the split listing. Never raises on bad data."""
+def requested_keys(meta: dict) -> set[str] | None:
+    """The episode keys meta.json says were asked for; None when it does not say (older datasets)."""
+    spans = meta.get(S.REQUESTED_FIELD)
+    if not isinstance(spans, dict):
+        return None
+    return {S.episode_key(scene, S.episode_id(i)) for scene, rs in spans.items() for lo, hi in rs
+            for i in range(int(lo), int(hi))}
+
+
+def _examples(keys, n: int = 3) -> str:
+    keys = sorted(keys)
+    return ", ".join(keys[:n]) + (", …" if len(keys) > n else "")
+
+
+def validate_dataset(root: Path, full: bool = True, allow_partial: bool = False) -> ValidationReport:
+    """Check meta, every episode file, id uniqueness, the split listing and that every requested
+    episode is there (missing ones are errors unless ``allow_partial``). Never raises on bad data."""
     root = Path(root)
     report = ValidationReport(root=str(root))
     try:
@@ -196,6 +217,17 @@ def validate_dataset(root: Path, full: bool = True) -> ValidationReport:
             report.frames += n
     if not episode_files(root):
         report.errors.append(Problem(S.EPISODES_DIR, None, "no episodes"))
+    wanted = requested_keys(meta)
+    if wanted is None:
+        report.warnings.append(Problem(S.META_FILE, None, "records no requested episode set (a dataset from before "
+                                       "stereonav kept one): whether episodes are missing is not checked"))
+    else:
+        report.requested = len(wanted)
+        report.missing = sorted(wanted - file_keys)
+        if report.missing:
+            msg = (f"{len(report.missing)} of the {len(wanted)} requested episodes are missing "
+                   f"(e.g. {_examples(report.missing)}): an interrupted collection; collect --resume writes them")
+            (report.warnings if allow_partial else report.errors).append(Problem(S.EPISODES_DIR, None, msg))
     split_path = root / S.SPLIT_FILE
     if split_path.is_file():
         try:
@@ -218,13 +250,32 @@ def validate_dataset(root: Path, full: bool = True) -> ValidationReport:
     return report
 
 
+def _bad_keys(bad: list[dict]) -> set[str]:
+    """Keys of the unreadable files, told by their names (they are there, only damaged)."""
+    keys = set()
+    for b in bad:
+        parsed = S.parse_episode_filename(Path(b["file"]).name)
+        if parsed:
+            keys.add(S.episode_key(*parsed))
+    return keys
+
+
 def dataset_info(root: Path) -> dict:
-    """Counts per scene and split, resolution, size on disk and bytes per frame (reads attributes only)."""
-    from stereonav.datasets.reader import scan_episodes
+    """Counts per scene and split against those requested, resolution, size on disk, bytes per frame,
+    and the files that cannot be read (reads attributes only)."""
+
+    from stereonav.datasets.reader import read_episode_info
 
     root = Path(root)
     meta = read_meta(root)
-    infos = scan_episodes(root)
+    infos, bad = [], []
+    for path in episode_files(root):  # one unreadable file is reported, not a reason to show nothing
+        try:
+            infos.append(read_episode_info(path))
+        except DatasetError as exc:
+            bad.append({"file": str(path.relative_to(root)), "error": str(exc)})
+    infos.sort(key=lambda e: (e.scene, e.index))
+    wanted = requested_keys(meta)
     per_scene: dict[str, dict[str, int]] = defaultdict(lambda: Counter())  # type: ignore[arg-type]
     per_split: dict[str, dict[str, int]] = {K.TRAIN: Counter(), K.VAL: Counter()}  # type: ignore[dict-item]
     for e in infos:
@@ -248,6 +299,10 @@ def dataset_info(root: Path) -> dict:
         "scenes": meta["scenes"],
         "episodes": len(infos),
         "frames": frames,
+        "requested": None if wanted is None else len(wanted),
+        "requested_per_scene": None if wanted is None else dict(sorted(Counter(k.split("/")[0] for k in wanted).items())),
+        "missing": None if wanted is None else len(wanted - {e.key for e in infos} - _bad_keys(bad)),
+        "bad_files": bad,
         "per_scene": {s: dict(c) for s, c in sorted(per_scene.items())},
         "per_split": {s: dict(c) for s, c in per_split.items()},
         "size_bytes": total_bytes,
