@@ -9,13 +9,16 @@ import platform
 import sys
 
 SUITES = ("sim", "env", "dataset", "models", "train")
+DEFAULT_SUITES = ("sim", "env", "dataset")  # the quick ones; models and train take minutes
 
 
 def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout and nothing else there")
     p.add_argument("--quick", action="store_true", help="fewer repetitions (noisier numbers)")
     for s in SUITES:
-        p.add_argument(f"--{s}", action="store_true", help=f"run the {s} benchmarks (default: sim, env, dataset)")
+        p.add_argument(f"--{s}", action="store_true",
+                       help=f"run the {s} benchmarks" + (" (one of the suites run when none is named)"
+                                                         if s in DEFAULT_SUITES else ""))
     p.add_argument("--all", action="store_true", help="run every suite")
     p.add_argument("--methods", nargs="+", default=None, metavar="METHOD",
                    help="models / train suites: only these methods (snn, gt-grid, resnet, mono-depth, "
@@ -46,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
             raise SystemExit(f"stereonav bench: unknown method(s) {', '.join(unknown)}; choose from {', '.join(METHODS)}")
     chosen = [s for s in SUITES if getattr(args, s) or args.all]
     if not chosen:
-        chosen = ["sim", "env", "dataset"]
+        chosen = list(DEFAULT_SUITES)
     results: dict = {"machine": machine_info()}
     log = sys.stderr if args.json else sys.stdout
     for s in chosen:

@@ -28,7 +28,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--resolution", nargs=2, type=int, default=None, metavar=("W", "H"),
                    help="camera resolution (default: the checkpoint's, else 336 188)")
     p.add_argument("--collisions", choices=("end", "continue"), default="end",
-                   help="end: a collision ends the episode as a failure (DESIGN.md's default); continue: the "
+                   help="end: a collision ends the episode as a failure (the default; docs/conventions.md); continue: the "
                         "colliding step is refused and counted, the episode goes on (the robot may turn away)")
     p.add_argument("--max-steps", type=int, default=500, help="step limit of an episode")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object on stdout, nothing else")

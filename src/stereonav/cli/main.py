@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import copy
 import importlib
 import sys
 
@@ -20,22 +21,45 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
-class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
-    pass
+class HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Every subcommand's --help: each option's default once, and only where it says something.
+
+    argparse's ArgumentDefaultsHelpFormatter appends ``(default: …)`` to every option, so a help
+    text that names its default got a second one (``the preset's) (default: None)``) and a flag
+    got its internal value (``--no-progress … (default: True)``, which reads backwards).
+    """
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        default = action.default
+        if ("default" in text.lower()  # the text says it, in words
+                or action.nargs == 0  # a flag: its default is "not given"
+                or default is None or default is argparse.SUPPRESS or isinstance(default, bool)
+                or (isinstance(default, (list, tuple)) and not default)
+                or (not action.option_strings and action.nargs not in (argparse.OPTIONAL, argparse.ZERO_OR_MORE))):
+            return text
+        return text + " (default: %(default)s)"
+
+    def _expand_help(self, action: argparse.Action) -> str:
+        if isinstance(action.default, (list, tuple)):  # as typed on the command line, not a Python list
+            action = copy.copy(action)
+            action.default = " ".join(map(str, action.default))
+        return super()._expand_help(action)
+
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="stereonav",
         description="StereoNavNet: learned PointNav from a stereo camera with auxiliary occupancy voxels.",
-        formatter_class=_Formatter,
+        formatter_class=HelpFormatter,
     )
     from stereonav import __version__
 
     parser.add_argument("--version", action="version", version=f"stereonav {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (module, help_) in SUBCOMMANDS.items():
-        p = sub.add_parser(name, help=help_, description=help_, formatter_class=_Formatter)
+        p = sub.add_parser(name, help=help_, description=help_, formatter_class=HelpFormatter)
         try:
             mod = importlib.import_module(f"stereonav.cli.{module}")
         except ModuleNotFoundError as exc:
