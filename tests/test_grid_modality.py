@@ -30,14 +30,14 @@ class _ListQueue(list):
     put = list.append
 
 
-def _collect_in_process(out, cfg: CollectConfig, index: int = 0) -> dict:
+def _collect_in_process(out, cfg: CollectConfig, index: int = 0, scene: str = SCENE) -> dict:
     """The worker's code for one episode, run in this process (no spawn: seconds, not tens)."""
     from stereonav.datasets import collect as C
 
     prepare_output(out, cfg, resume=(out / S.META_FILE).exists())
     C._init_worker(str(out), cfg.to_dict(), _ListQueue())
     try:
-        return C.collect_episode(SCENE, index)
+        return C.collect_episode(scene, index)
     finally:
         if C._WORKER.get("world") is not None:
             C._WORKER["world"].close()
@@ -265,3 +265,27 @@ def test_dart_executes_noisy_actions_and_stores_the_experts_labels(tmp_path):
     [again] = episode_files(tmp_path / "b")
     with h5py.File(again, "r") as f:
         assert np.array_equal(f[K.POSE][()], poses) and np.array_equal(f[K.ACTION][()], labels)
+
+
+# -- extra training scenes ---------------------------------------------------------------------------
+def test_extra_scenes_are_seen_style_deterministic_and_new(tmp_path):
+    from stereonav.datasets.collect import resolve_scenes
+    from stereonav.errors import StereoNavError, UnknownSceneError
+    from stereonav.sim.scenes import EXTRA_SPLIT, SCENE_NAMES, get_scene
+
+    assert resolve_scenes(["seen", "extra:2", "proc_apartment_1"])[-2:] == ["proc_apartment_0", "proc_apartment_1"]
+    with pytest.raises(StereoNavError, match="extra:N"):
+        resolve_scenes(["extra:many"])
+    for bad in ("proc_apartment_01", "proc_apartment_10000", "proc_office_1"):
+        with pytest.raises(UnknownSceneError):
+            get_scene(bad)
+    layout = lambda spec: (spec.bounds, tuple(r.rect for r in spec.room_list))  # noqa: E731
+    named = {layout(get_scene(n)) for n in SCENE_NAMES}
+    for k in range(3):
+        spec = get_scene(f"proc_apartment_{k}")
+        assert spec.split == EXTRA_SPLIT and spec.style == "apartment"
+        assert layout(spec) not in named  # never one of the 13 named layouts
+    done = _collect_in_process(tmp_path, CollectConfig(scenes=("proc_apartment_0",), episodes_per_scene=1,
+                                                       resolution=CAM.resolution, modality=S.GRID),
+                               scene="proc_apartment_0")
+    assert done["key"] == "proc_apartment_0/00000" and validate_dataset(tmp_path).ok

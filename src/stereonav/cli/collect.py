@@ -8,7 +8,9 @@ import sys
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--scenes", nargs="+", default=["seen"], help="'seen' or scene names (novel scenes are refused)")
+    p.add_argument("--scenes", nargs="+", default=["seen"],
+                   help="'seen', 'extra:N' (N extra seen-style training scenes proc_apartment_0..N-1) or "
+                        "scene names (novel scenes are refused)")
     p.add_argument("--episodes-per-scene", type=int, required=True, metavar="N", help="episodes 0..N-1 of every scene")
     p.add_argument("--out", required=True, help="dataset directory (created; with --resume, continued)")
     p.add_argument("--workers", type=int, default=2, metavar="K", help="worker processes, each with its own renderer")

@@ -432,11 +432,22 @@ def _run_task(scene: str, index: int) -> dict:
 
 # -- the parent ------------------------------------------------------------------------------------
 def resolve_scenes(names: list[str], allow_novel: bool = False) -> list[str]:
-    """``seen`` / explicit names → scene names; novel scenes are refused (they are for testing only)."""
-    from stereonav.sim.scenes import get_scene, scenes_for_split
+    """``seen`` / ``extra:N`` / explicit names → scene names; novel scenes are refused (they are for testing only).
+
+    ``extra:N`` is the N extra training scenes ``proc_apartment_0..N-1`` (split ``train-extra``:
+    seen-style, layouts of their own; the "scene diversity" lever, beyond the paper's 5 scenes).
+    """
+    from stereonav.sim.scenes import extra_scene_names, get_scene, scenes_for_split
 
     out: list[str] = []
     for name in names:
+        if name.startswith("extra:"):
+            try:
+                extra = extra_scene_names(int(name.partition(":")[2]))
+            except ValueError as exc:
+                raise StereoNavError(f"--scenes {name}: expected extra:N with N a count of extra scenes ({exc})") from None
+            out.extend(s for s in extra if s not in out)  # valid by construction: not generated here
+            continue
         for scene in scenes_for_split(name) if name in ("seen", "novel", "all") else [name]:
             spec = get_scene(scene)
             if spec.split == K.NOVEL and not allow_novel:

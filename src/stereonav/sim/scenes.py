@@ -1,4 +1,5 @@
-"""The 13 named procedural indoor scenes (5 seen, 8 novel) and ``procedural:STYLE:SEED``.
+"""The 13 named procedural indoor scenes (5 seen, 8 novel), the extra training scenes
+``proc_apartment_K`` (split ``train-extra``) and ``procedural:STYLE:SEED``.
 
 A scene is plain data (:class:`SceneSpec`): the floor rectangle, the walls and their doorways,
 the rooms, the furniture as boxes, cylinders and miniworld meshes, the materials and the lights.
@@ -23,6 +24,7 @@ from __future__ import annotations
 
 import functools
 import math
+import re
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -52,6 +54,22 @@ _NAMED: dict[str, tuple[str, str, int]] = {
 }
 SCENE_NAMES: dict[str, str] = {name: split for name, (split, _, _) in _NAMED.items()}
 SPLITS = ("seen", "novel", "all")
+
+EXTRA_SPLIT = "train-extra"
+"""Split of the extra training scenes ``proc_apartment_K``: the seen scenes' style and texture and
+mesh pools, layouts of their own (the "scene diversity" lever; the paper's protocol is the 5 seen)."""
+EXTRA_STYLE = "apartment"  # the seen scenes' only style
+EXTRA_SEED_BASE = 10_000
+"""``proc_apartment_K`` is generated from seed 10 000 + K (K < 10 000): far from every named
+scene's seed (1000–2201), so no extra scene repeats a seen or a novel layout."""
+EXTRA_MAX = 10_000
+
+
+def extra_scene_names(n: int) -> list[str]:
+    """The first ``n`` extra training scenes: ``proc_apartment_0`` … ``proc_apartment_{n-1}``."""
+    if not 0 <= n <= EXTRA_MAX:
+        raise ValueError(f"the number of extra scenes must be in 0..{EXTRA_MAX}, got {n}")
+    return [f"proc_{EXTRA_STYLE}_{k}" for k in range(n)]
 
 CEILING_HEIGHT = 2.6
 EXTERIOR_WALL = 0.15  # thickness, metres
@@ -150,7 +168,7 @@ class SceneSpec:
 
     name: str
     split: str
-    """``seen``, ``novel`` or ``procedural``."""
+    """``seen``, ``novel``, ``train-extra`` (``proc_apartment_K``) or ``procedural``."""
     style: str
     seed: int
     bounds: tuple[float, float, float, float]
@@ -229,8 +247,8 @@ def list_scenes() -> list[SceneSpec]:
 
 def _unknown(message: str) -> UnknownSceneError:
     return UnknownSceneError(
-        f"{message}. Known scenes: {', '.join(SCENE_NAMES)}; or procedural:STYLE:SEED with STYLE in "
-        f"{', '.join(STYLES)} (e.g. procedural:office:1234)"
+        f"{message}. Known scenes: {', '.join(SCENE_NAMES)}; extra training scenes proc_{EXTRA_STYLE}_K "
+        f"(K < {EXTRA_MAX}); or procedural:STYLE:SEED with STYLE in {', '.join(STYLES)} (e.g. procedural:office:1234)"
     )
 
 
@@ -242,6 +260,12 @@ def get_scene(name: str) -> SceneSpec:
     if name in _NAMED:
         split, style, seed = _NAMED[name]
         return _generate(name, split, style, seed, split)
+    extra = re.fullmatch(rf"proc_{EXTRA_STYLE}_(\d+)", name)
+    if extra is not None:
+        k = int(extra.group(1))
+        if k >= EXTRA_MAX or name != f"proc_{EXTRA_STYLE}_{k}":  # one name per scene: no leading zeros
+            raise _unknown(f"extra scene {name!r}: expected proc_{EXTRA_STYLE}_K with K in 0..{EXTRA_MAX - 1}")
+        return _generate(name, EXTRA_SPLIT, EXTRA_STYLE, EXTRA_SEED_BASE + k, "seen")
     if name.startswith("procedural:"):
         parts = name.split(":")
         if len(parts) not in (3, 4):
