@@ -20,4 +20,7 @@ NOVEL = "novel"
 TRAIN = "train"
 VAL = "val"
 
-METHODS = ("snn", "gt-grid", "resnet", "mono-depth", "stereo-depth", "sgbm", "expert")
+METHODS = ("snn", "gt-grid", "resnet", "mono-depth", "stereo-depth", "sgbm", "expert", "planner")
+# ``planner`` is the classical reference (no learning) on one of these voxel sources; its results
+# are recorded and reported as ``planner-<source>`` (stereonav.navigation.planner_agent).
+PLANNER_PERCEPTIONS = ("gt", "sgbm", "snn")

@@ -7,12 +7,16 @@ import json
 import sys
 from pathlib import Path
 
-from stereonav.constants import METHODS
+from stereonav.constants import METHODS, PLANNER_PERCEPTIONS
 
 
 def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--method", required=True, choices=METHODS, help="which agent to evaluate")
     p.add_argument("--checkpoint", default=None, help="model checkpoint (default for snn: the one shipped in the package)")
+    p.add_argument("--perception", choices=PLANNER_PERCEPTIONS, default=None,
+                   help="planner only: where its voxels come from (default gt): gt = ground-truth voxels, sgbm = "
+                        "OpenCV SGBM on the stereo pair, snn = an SNN checkpoint's predicted grid (--checkpoint, "
+                        "default the shipped one); recorded and reported as planner-<perception>")
     p.add_argument(
         "--scenes",
         nargs="+",
@@ -53,16 +57,24 @@ def run(args: argparse.Namespace) -> int:
         scenes = validation_scenes()
     else:
         scenes = resolve_scenes(args.scenes)
-    agent = make_agent(args.method, args.checkpoint)
+    agent = make_agent(args.method, args.checkpoint, tuple(args.resolution) if args.resolution else None,
+                       perception=args.perception)
     resolution = tuple(args.resolution) if args.resolution else tuple(getattr(agent, "resolution", (336, 188)))
+    row = args.method
+    if args.method == "planner":
+        from stereonav.navigation.planner_agent import planner_row
+
+        row = planner_row(args.perception or "gt")  # one report row per perception source
     records = evaluate(
-        lambda: agent, args.method, scenes, args.episodes_per_scene, args.out, resolution=resolution,
+        lambda: agent, row, scenes, args.episodes_per_scene, args.out, resolution=resolution,
         progress=not args.no_progress and not args.json,
         end_on_collision=args.collisions == "end", max_steps=args.max_steps, episode_set=args.episode_set,
     )
     records = [r for r in records if r["scene"] in scenes]
     summary = summarize(records)
-    summary["method"] = args.method
+    summary["method"] = row
+    if args.method == "planner":
+        summary["perception"] = args.perception or "gt"
     summary["checkpoint"] = str(args.checkpoint) if args.checkpoint else None
     summary["resolution"] = list(resolution)
     summary["collisions"] = args.collisions

@@ -22,7 +22,17 @@ def shipped_checkpoint(method: str = "snn") -> Path:
     return path
 
 
-def make_agent(method: str, checkpoint: str | Path | None = None, resolution: tuple[int, int] | None = None) -> Agent:
+def make_agent(method: str, checkpoint: str | Path | None = None, resolution: tuple[int, int] | None = None,
+               perception: str | None = None) -> Agent:
+    """``perception`` (``gt`` | ``sgbm`` | ``snn``, default ``gt``) picks the planner's voxels; other methods take none."""
+    if method == "planner":
+        from stereonav.navigation.planner_agent import make_planner_agent
+
+        return make_planner_agent(perception or "gt", checkpoint, resolution)
+    if perception is not None:
+        from stereonav.errors import StereoNavError
+
+        raise StereoNavError(f"--perception is for the planner only; {method!r} perceives as it was trained")
     if method == "expert":
         from stereonav.expert import ExpertAgent
 

@@ -33,7 +33,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from stereonav.constants import GOAL, LEFT, RIGHT, VOXELS
+from stereonav.constants import GOAL, LEFT, PLANNER_PERCEPTIONS, RIGHT, VOXELS
 from stereonav.geometry.camera import CameraSpec
 from stereonav.geometry.grid import GridSpec
 from stereonav.geometry.robot import RobotSpec
@@ -41,7 +41,7 @@ from stereonav.navigation import planner as P
 from stereonav.navigation.geodesic import inflate, line_of_sight
 from stereonav.navigation.occupancy import OccupancyMap
 
-PERCEPTIONS = ("gt", "sgbm", "snn")
+PERCEPTIONS = PLANNER_PERCEPTIONS
 """Where the planner's voxels come from: ground truth, OpenCV SGBM, an SNN checkpoint."""
 
 
@@ -171,14 +171,14 @@ class SNNVoxels:
 
         self.model = model.eval()
         self.threshold = float(threshold)
-        self.size = max(model.output_sizes)
         self._torch = torch
 
     def __call__(self, obs: dict) -> np.ndarray:
         torch = self._torch
         batch = {k: torch.from_numpy(np.ascontiguousarray(obs[k]))[None] for k in (LEFT, RIGHT)}
         with torch.inference_mode():
-            prob = self.model.predict_voxels(batch, only_finest=True)[self.size][0]
+            levels = self.model.predict_voxels(batch, only_finest=True)
+            prob = levels[max(levels)][0]
         return (prob.float().cpu().numpy() > self.threshold).astype(np.uint8)
 
 
@@ -305,3 +305,45 @@ class PlannerAgent:
                 return target
             ahead -= 0.1
         return P.point_at(path, s + ahead)
+
+
+def make_planner_agent(perception: str = "gt", checkpoint=None, resolution: tuple[int, int] | None = None,
+                       config: PlannerConfig | None = None) -> PlannerAgent:
+    """The ``planner`` method on one perception source (:data:`PERCEPTIONS`).
+
+    ``snn`` reads its grids from an SNN checkpoint (``checkpoint``, default the shipped one) and
+    runs at that checkpoint's resolution; ``gt`` and ``sgbm`` at ``resolution`` (default 336×188).
+    """
+    from stereonav.errors import StereoNavError
+
+    if perception not in PERCEPTIONS:
+        raise StereoNavError(f"unknown planner perception {perception!r}; choose from {', '.join(PERCEPTIONS)}")
+    if perception != "snn" and checkpoint is not None:
+        raise StereoNavError(f"the planner with perception {perception!r} takes no checkpoint (only 'snn' does)")
+    camera = CameraSpec(*resolution) if resolution else CameraSpec()
+    grid = GridSpec()
+    if perception == "gt":
+        source = GroundTruthVoxels()
+    elif perception == "sgbm":
+        source = SGBMVoxels(camera, grid)
+    else:
+        from pathlib import Path
+
+        from stereonav.errors import CheckpointError
+        from stereonav.evaluation.agents import shipped_checkpoint
+        from stereonav.policy.checkpoint import load_checkpoint
+
+        path = Path(checkpoint) if checkpoint else shipped_checkpoint("snn")
+        if not path.is_file():
+            raise CheckpointError(f"checkpoint not found: {path}")
+        model, _config, _extra = load_checkpoint(path, expected_method="snn")
+        camera, grid = model.config.camera, model.config.grid
+        source = SNNVoxels(model)
+    return PlannerAgent(source, camera, grid, config)
+
+
+def planner_row(perception: str) -> str:
+    """The method name a planner evaluation is recorded and reported under: ``planner-<perception>``."""
+    if perception not in PERCEPTIONS:
+        raise ValueError(f"unknown planner perception {perception!r}; choose from {', '.join(PERCEPTIONS)}")
+    return f"planner-{perception}"
