@@ -475,3 +475,33 @@ def test_bar_chart_with_no_method_yet_is_written(tmp_path):
 
     path = plot_bars({}, tmp_path / "bars.png")
     assert path.is_file() and path.stat().st_size > 0
+
+
+def test_planner_rows_and_sr_by_difficulty(tmp_path):
+    def rec(method, scene, split, i, geo, goal_x, success):
+        return {"method": method, "scene": scene, "split": split, "episode_id": f"{i:03d}", "success": success,
+                "spl": float(success), "navigation_error": 0.0 if success else 1.0, "collisions": 0,
+                "geodesic_distance": geo, "start": [0.0, 0.0, 0.0], "goal": [goal_x, 0.0]}
+
+    # planner-gt: near-straight (ratio 1.0) succeed, winding (ratio 1.5) fail; planner-sgbm the reverse
+    recs = [rec("planner-gt", "seen_a", "seen", 0, 4.0, 4.0, True), rec("planner-gt", "seen_a", "seen", 1, 6.0, 4.0, False),
+            rec("planner-gt", "novel_a", "novel", 0, 3.0, 3.0, True),
+            rec("planner-sgbm", "seen_a", "seen", 0, 4.0, 4.0, False), rec("planner-sgbm", "seen_a", "seen", 1, 6.0, 4.0, True),
+            rec("planner-sgbm", "novel_a", "novel", 0, 3.0, 3.0, False)]
+    paths = write_report(recs, tmp_path, occupancy_maps={}, paper_compare=False)
+    summary = json.loads(paths["summary"].read_text())
+    assert summary["methods"]["planner-gt"]["comparable"] is False  # reads ground-truth voxels
+    assert summary["methods"]["planner-sgbm"]["comparable"] is True
+    assert summary["method_order"].index("planner-sgbm") < summary["method_order"].index("planner-gt")
+    by = summary["methods"]["planner-gt"]["by_difficulty"]["all"]
+    assert by["<1.05"]["SR"]["mean"] == 1.0 and by["<1.05"]["SR"]["n"] == 2
+    assert by[">=1.3"]["SR"]["mean"] == 0.0 and "1.05-1.3" not in by
+    header, rows = _md_table(paths["difficulty_table"].read_text())
+    table, method = {}, None
+    for r in rows:
+        method = r[0] or method  # the method's name is on its first row only
+        table[(method, r[1])] = dict(zip(header, r))
+    gt_all = table[("Planner (GT)† (`planner-gt`)", "all")]
+    assert gt_all["SR <1.05"] == "1.00 (n=2)" and gt_all["SR ≥1.3"] == "0.00 (n=1)" and gt_all["SR 1.05–1.3"] == "–"
+    assert any(r[0] == "Planner (SGBM) (`planner-sgbm`)" for r in rows)
+    assert "## SR by episode difficulty" in paths["report"].read_text()

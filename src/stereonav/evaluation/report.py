@@ -8,6 +8,7 @@ with at least ``method``, ``scene``, ``split``, ``episode_id``, ``success``, ``s
     results_table.md / .tex     Table I's layout: scenes × (SR, SPL, NE) × methods
     bars.png                    SR / SPL / NE, seen / novel / all, one bar per method, ± s.e.
     trajectories/<scene>.png    top-down paths on the occupancy map, one panel per method
+    difficulty_table.md         SR by episode difficulty (geodesic / Euclidean < 1.05, 1.05–1.3, ≥ 1.3)
     cost_table.md               params / MACs / Hz, beside the paper's Table II
     ablations.md                modular vs not (Table III) and 64³/16³/4³ grids (Table IV)
     paper_vs_ours.md            the paper's split averages beside ours
@@ -20,7 +21,8 @@ the split's episodes (so each scene weighs by its number of episodes, equal in t
 evaluation sets) and print mean ± standard error. Best is **bold**, second best underlined,
 ranked on the printed (rounded) value so that what looks tied is tied; every method tied for
 best is bold, every method tied for second is underlined. The privileged methods (GT grid, the
-expert) are listed for reference and never ranked.
+planner on ground-truth voxels, the expert) are listed for reference and never ranked. The
+classical planner is one row per perception source (``planner-gt``, ``planner-sgbm``, ...).
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from stereonav.evaluation import paper as P
-from stereonav.evaluation.metrics import aggregate  # the project's one SR / SPL / NE definition
+from stereonav.evaluation.metrics import DIFFICULTY_BUCKETS, aggregate, aggregate_by_difficulty  # the one definition
 
 SPLITS: tuple[str, ...] = ("seen", "novel", "all")
 METRICS: tuple[str, ...] = ("SR", "SPL", "NE")
@@ -44,9 +46,9 @@ METRIC_TITLES = {"SR": "Success rate", "SPL": "SPL", "NE": "Navigation error"}
 METRIC_UNITS = {"SR": "fraction", "SPL": "fraction", "NE": "m"}
 
 # Column order of the per-scene table: the paper's RN, DA, MS, then SGBM, SNN; references last.
-METHOD_ORDER: tuple[str, ...] = ("resnet", "mono-depth", "stereo-depth", "sgbm", "snn")
-REFERENCE_METHODS: tuple[str, ...] = ("gt-grid", "expert")
-"""Privileged methods: listed for reference, never bolded (GT Grid sees ground-truth voxels)."""
+METHOD_ORDER: tuple[str, ...] = ("resnet", "mono-depth", "stereo-depth", "sgbm", "snn", "planner-sgbm", "planner-snn")
+REFERENCE_METHODS: tuple[str, ...] = ("gt-grid", "planner-gt", "expert")
+"""Privileged methods: listed for reference, never bolded (GT Grid and Planner (GT) see ground-truth voxels)."""
 METHOD_LABELS: dict[str, str] = {
     "resnet": "RN",
     "mono-depth": "DA",
@@ -55,6 +57,9 @@ METHOD_LABELS: dict[str, str] = {
     "snn": "SNN",
     "gt-grid": "GT",
     "expert": "Expert",
+    "planner-gt": "Planner (GT)",
+    "planner-sgbm": "Planner (SGBM)",
+    "planner-snn": "Planner (SNN)",
 }
 METHOD_COLORS: dict[str, str] = {
     "resnet": "#1f77b4",
@@ -64,8 +69,11 @@ METHOD_COLORS: dict[str, str] = {
     "snn": "#d62728",
     "gt-grid": "#7f7f7f",
     "expert": "#bcbd22",
+    "planner-gt": "#2ca02c",
+    "planner-sgbm": "#98df8a",
+    "planner-snn": "#ff9896",
 }
-_EXTRA_COLORS = ("#17becf", "#e377c2", "#2ca02c", "#aec7e8", "#ffbb78")
+_EXTRA_COLORS = ("#17becf", "#e377c2", "#aec7e8", "#ffbb78", "#c5b0d5")
 
 REQUIRED_KEYS: tuple[str, ...] = ("scene", "split", "success", "spl", "navigation_error")
 DECIMALS = 2
@@ -197,6 +205,48 @@ def summarize_method(records: Sequence[Mapping]) -> dict:
         if rs:
             out[split] = aggregate(rs)
     return out
+
+
+def by_difficulty(records: Sequence[Mapping]) -> dict | None:
+    """:func:`~stereonav.evaluation.metrics.aggregate_by_difficulty`, or None when a record lacks
+    ``geodesic_distance`` / ``start`` / ``goal`` (hand-made records in a report of old results)."""
+    if not records or any(k not in r for r in records for k in ("geodesic_distance", "start", "goal")):
+        return None
+    return aggregate_by_difficulty(records)
+
+
+def _bucket_cells(by: Mapping | None) -> list[str]:
+    """SR of each difficulty bucket as ``"0.50 (n=4)"`` (– for an empty bucket or no data)."""
+    if by is None:
+        return [NA] * len(DIFFICULTY_BUCKETS)
+    return [f"{_num(by[b]['SR']['mean'])} (n={by[b]['SR']['n']})" if b in by else NA for b in DIFFICULTY_BUCKETS]
+
+
+BUCKET_TITLES = tuple(f"SR {b.replace('>=', '≥').replace('-', '–')}" for b in DIFFICULTY_BUCKETS)
+
+
+def difficulty_table_markdown(results: MethodRecords) -> str:
+    """SR by split and by difficulty bucket (geodesic / Euclidean start–goal ratio), one row per method and split."""
+    methods = order_methods(results)
+    header = ["Method", "Split", "n", "SR", *BUCKET_TITLES, "collision episodes"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join([":--", ":--"] + ["--:"] * (len(header) - 2)) + "|"]
+    for m in methods:
+        name = method_label(m) + ("†" if not is_comparable(m) else "") + f" (`{m}`)"
+        for split in SPLITS:
+            rs = results[m] if split == "all" else [r for r in results[m] if r["split"] == split]
+            if not rs:
+                continue
+            agg = aggregate(rs)
+            n_coll = sum(1 for r in rs if r.get("collisions", 0) > 0) if all("collisions" in r for r in rs) else None
+            lines.append("| " + " | ".join([name, split, str(len(rs)), _cell_text(agg["SR"], with_se=True),
+                                              *_bucket_cells(by_difficulty(rs)),
+                                              NA if n_coll is None else str(n_coll)]) + " |")
+            name = ""  # the method's name on its first row only
+    return "\n".join(lines) + (
+        "\n\n- Difficulty = geodesic / Euclidean start–goal distance: < 1.05 near-straight, 1.05–1.3, ≥ 1.3 winding "
+        "(`stereonav.evaluation.metrics.difficulty_bucket`); n = episodes in the bucket; "
+        "collision episodes = episodes with at least one collision.\n"
+        "- † privileged (ground-truth voxels or map): for reference.\n")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -633,7 +683,7 @@ def _ablation_entry(entry) -> dict:
         missing = [k for k in ("success", "spl", "navigation_error") if k not in r]
         if missing:
             raise ValueError(f"an ablation episode record ({r.get('scene')}/{r.get('episode_id')}) lacks {missing}")
-    return {"agg": aggregate(recs) if recs else None, "macs": macs, "params": params}
+    return {"agg": aggregate(recs) if recs else None, "by_difficulty": by_difficulty(recs), "macs": macs, "params": params}
 
 
 def ablation_results(ablations: Mapping | None, results: MethodRecords) -> dict:
@@ -664,6 +714,7 @@ def _ablation_table(rows: Mapping[str, dict], paper_rows: Mapping[str, Mapping] 
     header = ["", "n"]
     for metric in METRICS:
         header += [f"{metric} ours"] + ([f"{metric} paper"] if paper_rows is not None else [])
+    header += list(BUCKET_TITLES)
     if with_cost:
         for what in ("MACs", "Params"):
             header += [f"{what} ours"] + ([f"{what} paper"] if paper_rows is not None else [])
@@ -682,6 +733,7 @@ def _ablation_table(rows: Mapping[str, dict], paper_rows: Mapping[str, Mapping] 
             if paper_rows is not None:
                 pr = paper_rows.get(key)
                 cells.append(_num(pr[metric]) if pr else NA)
+        cells += _bucket_cells(e.get("by_difficulty"))
         if with_cost:
             for what, unit, suffix in (("macs", 1e9, "G"), ("params", 1e6, "M")):
                 cells.append(_fmt_count(e[what], unit, suffix))
@@ -705,6 +757,7 @@ def ablations_markdown(abl: Mapping, paper_compare: bool = True) -> str:
     out += [
         "",
         "- Ours: mean ± standard error over every episode given (seen and novel); n = episodes; **bold** = best of ours.",
+        "- SR by difficulty: geodesic / Euclidean start–goal distance < 1.05, 1.05–1.3, ≥ 1.3 (n = episodes in the bucket).",
         "- 'With modular learning' is the main `snn` run and 64×64×64 the main `gt-grid` run unless given explicitly; "
         "a row without records shows –.",
     ]
@@ -855,7 +908,7 @@ def write_report(
         scene_order: scene order inside each split (default: the scene registry's).
 
     Returns:
-        ``{"report", "results_table_md", "results_table_tex", "bars", "cost_table",
+        ``{"report", "results_table_md", "results_table_tex", "bars", "difficulty_table", "cost_table",
         "ablations", "paper_vs_ours" (if paper_compare), "summary": Path,
         "trajectories": {scene: Path}}``.
     """
@@ -876,6 +929,10 @@ def write_report(
     paths["results_table_tex"].write_text(per_scene_table_latex(results, summaries, scenes, split_of))
 
     paths["bars"] = plot_bars(summaries, out_dir / "bars.png", paper_compare=paper_compare)
+
+    difficulty_md = difficulty_table_markdown(results)
+    paths["difficulty_table"] = out_dir / "difficulty_table.md"
+    paths["difficulty_table"].write_text(difficulty_md)
 
     paths["trajectories"] = {}
     for scene in scenes:
@@ -913,6 +970,10 @@ def write_report(
                 "n_episodes": len(results[m]),
                 "splits": {s: summaries[m][s] for s in SPLITS if s in summaries[m]},
                 "per_scene": summaries[m]["per_scene"],
+                "by_difficulty": {
+                    s: by_difficulty(results[m] if s == "all" else [r for r in results[m] if r["split"] == s])
+                    for s in SPLITS if s in summaries[m]
+                },
             }
             for m in methods
         },
@@ -955,6 +1016,9 @@ def write_report(
         md_table,
         "![SR, SPL and NE per split](bars.png)",
         "",
+        "## SR by episode difficulty",
+        "",
+        difficulty_md,
     ]
     if pvo_md:
         parts += ["## The paper's numbers beside ours", "", pvo_md]
