@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import copy
 import importlib
+import os
 import sys
 
 # name -> (module under stereonav.cli, one-line help)
@@ -72,7 +73,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def passive_openmp() -> None:
+    """Let idle OpenMP threads sleep rather than spin (``OMP_WAIT_POLICY=PASSIVE``), unless the
+    user chose a policy.
+
+    libgomp's threads spin between parallel regions. With another busy process on the cores, a
+    spinning thread holds a core the others need, and batch-1 inference, a long chain of small
+    parallel regions, slowed down several-fold (README, "Troubleshooting"). libgomp reads the
+    variable once, when torch loads it, so this runs before any subcommand imports torch.
+    """
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+
 def main(argv: list[str] | None = None) -> int:
+    passive_openmp()
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
