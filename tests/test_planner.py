@@ -270,3 +270,15 @@ def test_make_agent_builds_the_planner_per_perception_and_refuses_bad_combinatio
         make_agent("planner", checkpoint="x.pt", perception="gt")
     with pytest.raises(StereoNavError, match="planner only"):
         make_agent("expert", perception="sgbm")
+
+
+def test_max_range_drops_far_voxels_from_the_map():
+    vox = np.zeros(GRID.shape, dtype=np.uint8)
+    vox[32, 2, 15] = 1  # 1.55 m ahead
+    vox[32, 2, 50] = 1  # 5.05 m ahead
+    near = PlannerAgent(lambda o: vox, CAM, GRID, PlannerConfig(max_range=3.0))
+    full = PlannerAgent(lambda o: vox, CAM, GRID)
+    for agent in (near, full):
+        agent.observe(np.zeros(3), vox)
+    assert near.map.hits.sum() == 4 and full.map.hits.sum() == 8  # 2 × 2 cells per voxel
+    assert P.column_ranges(GRID)[32, 50] == pytest.approx(math.hypot(0.05, 5.05))

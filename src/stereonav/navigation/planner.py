@@ -122,6 +122,12 @@ def visible_free_columns(columns: np.ndarray, grid: GridSpec, hfov: float, min_r
     return (rays.bin >= 0) & (rays.rng >= min_range) & (rays.rng < limit) & ~occ
 
 
+def column_ranges(grid: GridSpec) -> np.ndarray:
+    """(n, n) distance (metres) on the floor from the camera to the centre of each ``[x, z]`` column."""
+    c = (np.arange(grid.n) + 0.5) * grid.voxel_size
+    return np.hypot((grid.x_min + c)[:, None], c[None, :])
+
+
 # ----------------------------------------------------------------------------------------------
 # Frames and odometry
 # ----------------------------------------------------------------------------------------------

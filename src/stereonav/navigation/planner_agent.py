@@ -58,6 +58,10 @@ class PlannerConfig:
     """Metres of map kept around the box spanned by the robot and the goal for A* (bounds its cost)."""
     miss_weight: float = 0.0
     """A cell is an obstacle while hits > miss_weight · misses; 0 = once seen occupied, always."""
+    max_range: float | None = None
+    """Metres from the camera beyond which a frame's columns are ignored (None: the whole grid).
+    Stereo depth error grows with the square of the distance (1 px of disparity is ~0.45 m at
+    3 m with our rig), so far stereo voxels are smeared along their rays."""
     plan_margins: tuple[float, ...] = (0.1, 0.05, 0.0)
     """Metres added to the radius for A*, tried in turn (the first that finds a path wins)."""
     safety_margin: float = 0.04
@@ -245,11 +249,16 @@ class PlannerAgent:
     def observe(self, pose, voxels: np.ndarray) -> None:
         """Add one frame's voxels, seen from the odometry ``pose``, to the map."""
         cols = P.obstacle_columns(voxels, self.grid, self.top)
+        if self.config.max_range is not None:
+            near = P.column_ranges(self.grid) <= self.config.max_range
+            cols = cols & near
         offset, res = self.camera.baseline / 2.0, self.config.map_resolution
         hit = P.robot_to_map(pose, P.columns_to_robot_points(cols, self.grid, offset, res))
         free = None
         if self.config.miss_weight > 0:
             seen = P.visible_free_columns(cols, self.grid, math.radians(self.camera.hfov_deg), self.min_clear_range)
+            if self.config.max_range is not None:
+                seen &= near
             free = P.robot_to_map(pose, P.columns_to_robot_points(seen, self.grid, offset, res))
         self.map.add(hit, free)
 
@@ -307,9 +316,21 @@ class PlannerAgent:
         return P.point_at(path, s + ahead)
 
 
+PERCEPTION_DEFAULTS: dict[str, dict] = {
+    "gt": {},
+    "sgbm": {"max_range": 3.0, "miss_weight": 0.5},
+    "snn": {"max_range": 3.0, "miss_weight": 0.5},
+}
+"""PlannerConfig overrides per perception source (chosen on validation episodes, docs/policy.md).
+Exact voxels are kept for good; estimated ones only within 3 m, and a cell seen free in more
+than twice as many frames as occupied is cleared, so that stereo noise does not wall the robot in."""
+
+
 def make_planner_agent(perception: str = "gt", checkpoint=None, resolution: tuple[int, int] | None = None,
                        config: PlannerConfig | None = None) -> PlannerAgent:
     """The ``planner`` method on one perception source (:data:`PERCEPTIONS`).
+
+    ``config`` defaults to ``PlannerConfig(**PERCEPTION_DEFAULTS[perception])``.
 
     ``snn`` reads its grids from an SNN checkpoint (``checkpoint``, default the shipped one) and
     runs at that checkpoint's resolution; ``gt`` and ``sgbm`` at ``resolution`` (default 336×188).
@@ -322,6 +343,7 @@ def make_planner_agent(perception: str = "gt", checkpoint=None, resolution: tupl
         raise StereoNavError(f"the planner with perception {perception!r} takes no checkpoint (only 'snn' does)")
     camera = CameraSpec(*resolution) if resolution else CameraSpec()
     grid = GridSpec()
+    config = config or PlannerConfig(**PERCEPTION_DEFAULTS[perception])
     if perception == "gt":
         source = GroundTruthVoxels()
     elif perception == "sgbm":
