@@ -2,6 +2,8 @@
 
 import json
 
+import pytest
+
 from stereonav.evaluation.reproduce import RUNS, _mark, _state
 
 
@@ -38,7 +40,19 @@ def test_mark_is_idempotent(tmp_path):
 def test_run_names_are_unique_and_main_table_methods_reported():
     names = [r.name for r in RUNS]
     assert len(names) == len(set(names))
-    assert {r.report_as for r in RUNS if r.report_as} == {"snn", "gt-grid", "resnet", "mono-depth", "stereo-depth", "sgbm"}
+    assert {r.report_as for r in RUNS if r.report_as} == {"snn", "gt-grid", "resnet", "mono-depth", "stereo-depth", "sgbm",
+                                                         "planner-gt", "planner-sgbm", "planner-snn"}
+    assert [r.name for r in RUNS if not r.trained] == ["planner-gt", "planner-sgbm", "planner-snn"]
+
+
+def test_planner_runs_need_no_demonstrations_and_planner_snn_needs_the_snn_model(tmp_path):
+    from stereonav.errors import StereoNavError
+    from stereonav.evaluation.reproduce import reproduce
+
+    run = next(r for r in RUNS if r.name == "planner-snn")
+    with pytest.raises(StereoNavError, match="train the snn run first"):
+        reproduce("smoke", tmp_path, runs=(run,), progress=False, skip_cost=True)
+    assert not (tmp_path / "data").exists()  # no collection for a planner-only reproduction
 
 
 def test_cost_table_from_bench_rows_feeds_the_report():

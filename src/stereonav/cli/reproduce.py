@@ -12,7 +12,8 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=int, default=2, help="collection worker processes")
     p.add_argument("--only", nargs="+", default=None, metavar="RUN",
                    help="train/evaluate only these runs (snn, gt-grid, resnet, mono-depth, stereo-depth, sgbm, "
-                        "snn-no-modular, gt-grid-16, gt-grid-4)")
+                        "snn-no-modular, gt-grid-16, gt-grid-4; planner-gt, planner-sgbm, planner-snn: the "
+                        "classical planner, evaluated only, planner-snn on the snn run's model)")
     p.add_argument("--threads", type=int, default=None,
                    help="torch threads per process (speed only; 1 when two reproductions share the cores)")
     p.add_argument("--skip-cost", action="store_true", help="skip the computation-cost benchmark")

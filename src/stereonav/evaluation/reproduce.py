@@ -35,6 +35,15 @@ class Run:
     grid_n: int = 64
     report_as: str | None = None
     """Method name in the main table, or None for an ablation-only run."""
+    perception: str | None = None
+    """The planner's voxel source (``gt`` | ``sgbm`` | ``snn``); None for the learned methods."""
+    checkpoint_from: str | None = None
+    """Evaluate with another run's model.pt (the planner on SNN's grids reads the ``snn`` run's)."""
+
+    @property
+    def trained(self) -> bool:
+        """False for the classical planner: nothing to collect or train for it."""
+        return self.method != "planner"
 
 
 RUNS: tuple[Run, ...] = (
@@ -47,6 +56,9 @@ RUNS: tuple[Run, ...] = (
     Run("snn-no-modular", "snn", modular=False),
     Run("gt-grid-16", "gt-grid", grid_n=16),
     Run("gt-grid-4", "gt-grid", grid_n=4),
+    Run("planner-gt", "planner", report_as="planner-gt", perception="gt"),
+    Run("planner-sgbm", "planner", report_as="planner-sgbm", perception="sgbm"),
+    Run("planner-snn", "planner", report_as="planner-snn", perception="snn", checkpoint_from="snn"),
 )
 
 
@@ -110,7 +122,10 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] = RUNS, workers
 
         preset = preset.replace(train={"num_threads": threads})
         torch.set_num_threads(threads)  # the evaluation's too, when training is done already
-    stages = ["collect"] + [s for r in runs for s in (f"train:{r.name}", f"eval:{r.name}")] + ["cost", "report"]
+    trains = any(r.trained for r in runs)  # the planner alone needs no demonstrations
+    stages = (["collect"] if trains else []) + [
+        s for r in runs for s in ((f"train:{r.name}",) if r.trained else ()) + (f"eval:{r.name}",)
+    ] + ["cost", "report"]
     total = len(stages)
 
     def step(stage: str) -> bool:
@@ -122,7 +137,7 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] = RUNS, workers
         return True
 
     data = out / "data"
-    if step("collect"):
+    if trains and step("collect"):
         cfg = CollectConfig(
             scenes=tuple(scenes_for_split("seen")), episodes_per_scene=preset.data.episodes_per_scene,
             resolution=tuple(preset.data.resolution), max_steps=preset.data.max_steps,
@@ -133,13 +148,21 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] = RUNS, workers
     scenes = resolve_scenes(["seen", "novel"])
     n_eval = preset.eval.episodes_per_scene
     for r in runs:
-        if step(f"train:{r.name}"):
+        if r.trained and step(f"train:{r.name}"):
             run_dir = out / "train" / r.name
             train_method(method=r.method, data=data, out=run_dir, preset=preset, modular=r.modular, grid_n=r.grid_n,
                          resume=(run_dir / "config.json").exists())
             _mark(out, state, f"train:{r.name}")
         if step(f"eval:{r.name}"):
-            agent = make_agent(r.method, out / "train" / r.name / "model.pt")
+            if r.trained:
+                agent = make_agent(r.method, out / "train" / r.name / "model.pt")
+            else:
+                ckpt = out / "train" / r.checkpoint_from / "model.pt" if r.checkpoint_from else None
+                if ckpt is not None and not ckpt.is_file():
+                    from stereonav.errors import StereoNavError
+
+                    raise StereoNavError(f"run {r.name} reads {ckpt}: train the {r.checkpoint_from} run first")
+                agent = make_agent(r.method, ckpt, tuple(preset.data.resolution), perception=r.perception)
             evaluate(lambda: agent, r.report_as or r.name, scenes, n_eval, out / "eval" / r.name,
                      resolution=tuple(agent.camera.resolution), progress=progress,
                      max_steps=preset.eval.max_steps)
