@@ -282,3 +282,18 @@ def test_max_range_drops_far_voxels_from_the_map():
         agent.observe(np.zeros(3), vox)
     assert near.map.hits.sum() == 4 and full.map.hits.sum() == 8  # 2 × 2 cells per voxel
     assert P.column_ranges(GRID)[32, 50] == pytest.approx(math.hypot(0.05, 5.05))
+
+
+def test_without_memory_the_map_holds_the_current_frame_only():
+    vox = np.zeros(GRID.shape, dtype=np.uint8)
+    vox[32, 2, 15] = 1
+    obs = {"goal": np.array([3.0, 1.0, 0.0]), "voxels": vox}
+    agents = [PlannerAgent(lambda o: o["voxels"], CAM, GRID, PlannerConfig(memory=m)) for m in (True, False)]
+    for agent in agents:
+        agent.reset({"pose": np.zeros(3)})
+        agent.act(obs, {"pose": np.zeros(3)})
+        agent.act(obs, {"pose": np.array([0.0, 0.0, 1.0])})  # the same voxel seen after turning 1 rad
+    last = PlannerAgent(lambda o: o["voxels"], CAM, GRID)
+    last.observe(np.array([0.0, 0.0, 1.0]), vox)
+    np.testing.assert_array_equal(agents[1].map.hits, last.map.hits)  # only the second frame
+    assert (agents[0].map.hits > 0).sum() > (last.map.hits > 0).sum()  # both frames, in two places

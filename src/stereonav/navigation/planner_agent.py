@@ -58,6 +58,8 @@ class PlannerConfig:
     """Metres of map kept around the box spanned by the robot and the goal for A* (bounds its cost)."""
     miss_weight: float = 0.0
     """A cell is an obstacle while hits > miss_weight · misses; 0 = once seen occupied, always."""
+    memory: bool = True
+    """False: the map holds the current frame only (the memoryless arc planner of issue 11)."""
     max_range: float | None = None
     """Metres from the camera beyond which a frame's columns are ignored (None: the whole grid).
     Stereo depth error grows with the square of the distance (1 px of disparity is ~0.45 m at
@@ -231,6 +233,8 @@ class PlannerAgent:
         if "pose" not in info:
             raise KeyError("the planner reads wheel odometry from info['pose']")
         pose = self.odometry.update(info["pose"])
+        if not cfg.memory:
+            self.map = P.EvidenceMap(cfg.map_size, cfg.map_resolution)
         self.observe(pose, self.perception(observation))
         goal = P.goal_to_map(pose, observation[GOAL])
         self.steps += 1
