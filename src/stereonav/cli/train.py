@@ -47,6 +47,13 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--epochs", type=_stage_epochs, action="append", default=[], metavar="STAGE=N",
                    help="override a stage's epoch count (perception, policy, joint, depth); repeatable")
     p.add_argument("--batch-size", type=int, default=None, help="global batch size (default: the preset's)")
+    p.add_argument("--lr", type=float, default=None, help="Adam learning rate (default: the preset's)")
+    p.add_argument("--weight-decay", type=float, default=None, help="Adam weight decay (default: the preset's)")
+    p.add_argument("--lr-schedule", choices=("constant", "cosine"), default=None,
+                   help="learning-rate schedule within each stage (default: the preset's)")
+    p.add_argument("--bn-recalibration", type=int, default=None, metavar="N",
+                   help="after every epoch, re-estimate BatchNorm statistics over N training samples "
+                        "(0 = off; default: the preset's)")
     p.add_argument("--frame-stride", type=int, default=None, metavar="K",
                    help="train on every K-th frame, rotating each epoch (default: the preset's)")
     p.add_argument("--amp", action=argparse.BooleanOptionalAction, default=None,
@@ -82,7 +89,8 @@ def resolve_preset(args: argparse.Namespace):
             train["stereo_depth_epochs"] = n  # the command line wins over the preset's stereo-depth value
     for arg, name in (("batch_size", "batch_size"), ("amp", "amp"), ("seed", "seed"),
                       ("num_workers", "num_workers"), ("threads", "num_threads"),
-                      ("frame_stride", "frame_stride")):
+                      ("frame_stride", "frame_stride"), ("lr", "lr"), ("weight_decay", "weight_decay"),
+                      ("lr_schedule", "lr_schedule"), ("bn_recalibration", "bn_recalibration_samples")):
         if getattr(args, arg) is not None:
             train[name] = getattr(args, arg)
     if not args.progress:

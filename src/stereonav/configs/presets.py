@@ -68,6 +68,14 @@ class TrainConfig:
     """Adam learning rate (paper §V)."""
     weight_decay: float = 0.0
     """Adam weight decay (the paper uses none)."""
+    lr_schedule: str = "constant"
+    """``constant`` (the paper) or ``cosine``: lr · ½(1 + cos(π e / E)) in epoch e of a stage of E epochs."""
+    bn_recalibration_samples: int = 0
+    """After every epoch, re-estimate each BatchNorm's running statistics as the plain average over
+    this many training samples under the final weights (0 = keep PyTorch's running averages).
+    Those averages follow the last ~10 batches (momentum 0.1) while the weights still move; with
+    small batches the features' running means end up a fraction of a standard deviation off, which
+    biases the deployed policy (docs/policy.md)."""
     grad_clip: float | None = None
     """Clip the gradient's global norm to this value; ``None`` = no clipping."""
     frame_stride: int = 1

@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 OBSTACLE_FEATURES = 256
@@ -50,7 +51,31 @@ class ObstacleEncoder(nn.Module):
         n = self.grid_size
         if grid.ndim != 4 or tuple(grid.shape[1:]) != (n, n, n):
             raise ValueError(f"obstacle encoder expects a (B, {n}, {n}, {n}) grid, got shape {tuple(grid.shape)}")
-        return self.convs(grid.unsqueeze(1).to(self.convs[0].weight.dtype)).flatten(1)  # (B, 256)
+        first = self.convs[0]
+        x = grid.unsqueeze(1).to(first.weight.dtype)  # (B, 1, n, n, n)
+        if first.kernel_size == (4, 4, 4) and first.stride == (2, 2, 2) and first.padding == (0, 0, 0) and n % 2 == 0:
+            # The same convolution computed as a 2×2×2 kernel over 2×2×2 blocks folded into 8 channels:
+            # oneDNN's 1-channel stride-2 Conv3d is slow, its backward pass ~2.5× slower than this.
+            x = F.conv3d(space_to_depth3d(x), fold_stride2_kernel(first.weight), first.bias)
+            return self.convs[1:](x).flatten(1)  # (B, 256)
+        return self.convs(x).flatten(1)  # (B, 256)
+
+
+def space_to_depth3d(x: torch.Tensor) -> torch.Tensor:
+    """(B, 1, n, n, n) → (B, 8, n/2, n/2, n/2): channel (dx, dy, dz) holds the voxel at offset d of each 2³ block."""
+    b, _, n, _, _ = x.shape
+    h = n // 2
+    return x.reshape(b, h, 2, h, 2, h, 2).permute(0, 2, 4, 6, 1, 3, 5).reshape(b, 8, h, h, h)
+
+
+def fold_stride2_kernel(weight: torch.Tensor) -> torch.Tensor:
+    """A (C, 1, 4, 4, 4) stride-2 kernel → the (C, 8, 2, 2, 2) kernel over :func:`space_to_depth3d` blocks.
+
+    Kernel tap k = 2a + d reads block a (of the output's 2 blocks) at offset d, hence the exact identity
+    ``conv3d(x, w, stride=2) == conv3d(space_to_depth3d(x), fold_stride2_kernel(w))``.
+    """
+    c = weight.shape[0]
+    return weight.reshape(c, 2, 2, 2, 2, 2, 2).permute(0, 2, 4, 6, 1, 3, 5).reshape(c, 8, 2, 2, 2)
 
 
 class GoalEncoder(nn.Module):

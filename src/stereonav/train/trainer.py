@@ -154,6 +154,62 @@ def make_optimizer(model: nn.Module, cfg: TrainConfig) -> torch.optim.Optimizer:
     return torch.optim.Adam(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
 
 
+LR_SCHEDULES = ("constant", "cosine")
+
+
+def epoch_lr(cfg: TrainConfig, epoch: int, epochs: int) -> float:
+    """The learning rate of epoch ``epoch`` (0-based) of a stage of ``epochs`` epochs.
+
+    A pure function of the position, so that ``--resume`` needs no scheduler state.
+    """
+    schedule = getattr(cfg, "lr_schedule", "constant")
+    if schedule == "constant":
+        return cfg.lr
+    if schedule == "cosine":
+        return cfg.lr * 0.5 * (1.0 + math.cos(math.pi * epoch / max(1, epochs)))
+    raise ValueError(f"unknown lr_schedule {schedule!r}; choose one of {', '.join(LR_SCHEDULES)}")
+
+
+@torch.no_grad()
+def recalibrate_batchnorm(model: nn.Module, dataset: Dataset, samples: int, batch_size: int, seed: int,
+                          device: torch.device) -> int:
+    """Re-estimate every BatchNorm's running mean / variance over ``samples`` random samples of
+    ``dataset`` as an exact average (``momentum=None``) under the current weights; returns the
+    number of BatchNorm layers reset. The sample choice is a pure function of ``seed``.
+
+    Only the statistics change: no weight moves, and modules that a stage keeps in eval mode
+    (frozen parts) keep theirs.
+    """
+    norms = [m for m in model.modules() if isinstance(m, nn.modules.batchnorm._BatchNorm) and m.training]
+    if not norms or samples <= 0 or len(dataset) == 0:
+        return 0
+    saved = [(m.momentum, m.running_mean.clone(), m.running_var.clone(), m.num_batches_tracked.clone())
+             for m in norms]
+    ran: set[int] = set()
+    hooks = [m.register_forward_pre_hook(lambda mod, _inp: ran.add(id(mod))) for m in norms]
+    for m in norms:
+        m.reset_running_stats()
+        m.momentum = None  # cumulative moving average = the plain mean over the batches seen
+    g = torch.Generator().manual_seed(int(seed))
+    order = torch.randperm(len(dataset), generator=g)[:samples].tolist()
+    bs = max(2, batch_size)
+    loader = DataLoader(Subset(dataset, order), batch_size=bs, shuffle=False,
+                        drop_last=len(order) % bs == 1)
+    try:
+        for batch in loader:
+            model(_to_device(batch, device))  # the stage's own forward: every layer it trains runs
+    finally:
+        for h in hooks:
+            h.remove()
+        for m, (momentum, mean, var, count) in zip(norms, saved):
+            m.momentum = momentum
+            if id(m) not in ran:  # not on this stage's path: its statistics stay as they were
+                m.running_mean.copy_(mean)
+                m.running_var.copy_(var)
+                m.num_batches_tracked.copy_(count)
+    return sum(id(m) in ran for m in norms)
+
+
 def _strided(ds: Dataset | None, stride: int, offset: int = 0) -> Dataset | None:
     """Every ``stride``-th sample from ``offset``: epoch e trains on offset e mod stride, so that
     ``stride`` consecutive epochs together see every frame once."""
@@ -400,8 +456,13 @@ def fit(
             train_loader = _train_loader(train_ds, cfg, dist, seed=shuffle_seed)
             train_loader.sampler.set_epoch(epoch)  # the shuffle of (seed, stage, epoch)
             train_loader.generator.manual_seed(shuffle_seed * 100_003 + epoch)  # worker seeds, likewise
+            for group in optimizer.param_groups:
+                group["lr"] = epoch_lr(cfg, epoch, stage.epochs)
             train = train_one_epoch(model_for_train, train_loader, optimizer, cfg, dist,
                                     desc=f"{stage.name} {epoch + 1}/{stage.epochs}")
+            if cfg.bn_recalibration_samples > 0:
+                recalibrate_batchnorm(raw_model, train_full, cfg.bn_recalibration_samples, max(64, cfg.batch_size),
+                                      seed=shuffle_seed * 7 + epoch, device=dist.device)
             train_seconds = time.perf_counter() - t0
             val = evaluate(raw_model, val_loader, cfg, dist) if val_loader is not None else {}
             seconds = time.perf_counter() - t0
