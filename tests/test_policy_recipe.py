@@ -192,3 +192,24 @@ def test_obstacle_encoder_fast_first_layer_is_the_same_convolution():
     x = (torch.rand(2, 64, 64, 64) < 0.05).float()
     reference = enc.convs(x.unsqueeze(1)).flatten(1)  # the plain Conv3d stack
     assert torch.allclose(enc(x), reference, atol=1e-5)
+
+
+# -- named recipes ----------------------------------------------------------------------------------
+def test_recipes_paper_changes_nothing_ours_sets_the_head_and_the_command_line_wins():
+    from stereonav.configs import get_preset
+    from stereonav.configs.recipes import apply_recipe
+
+    cpu = get_preset("cpu")
+    paper = apply_recipe(cpu, "gt-grid", "paper")
+    assert paper.train == cpu.train and paper.model.options == cpu.model.options and paper.recipe == "paper"
+    ours = apply_recipe(cpu, "gt-grid", "ours")
+    assert ours.model.options["head"] == "classification" and ours.model.options["norm"] == "layer"
+    assert ours.train.batch_size == 128 and ours.train.frame_stride == 1
+    snn = apply_recipe(cpu, "snn", "ours")  # image methods keep the preset's optimisation
+    assert snn.train == cpu.train and snn.model.options["head"] == "classification"
+    mine = apply_recipe(cpu, "gt-grid", "ours", train_overrides={"batch_size": 32}, model_overrides={"norm": "batch"})
+    assert mine.train.batch_size == 32 and mine.model.options["norm"] == "batch"
+    smoke = get_preset("smoke")
+    assert apply_recipe(smoke, "gt-grid", "ours").train == smoke.train  # sized for tests
+    with pytest.raises(ValueError, match="recipe"):
+        apply_recipe(cpu, "gt-grid", "best")

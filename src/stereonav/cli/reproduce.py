@@ -12,10 +12,14 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=int, default=2, help="collection worker processes")
     p.add_argument("--only", nargs="+", default=None, metavar="RUN",
                    help="train/evaluate only these runs (snn, gt-grid, resnet, mono-depth, stereo-depth, sgbm, "
-                        "snn-no-modular, gt-grid-16, gt-grid-4; planner-gt, planner-sgbm, planner-snn: the "
+                        "snn-no-modular, gt-grid-16, gt-grid-4, gt-grid-paper-recipe; planner-gt, planner-sgbm, planner-snn: the "
                         "classical planner, evaluated only, planner-snn on the snn run's model)")
     p.add_argument("--threads", type=int, default=None,
                    help="torch threads per process (speed only; 1 when two reproductions share the cores)")
+    from stereonav.configs.recipes import DEFAULT_RECIPE, RECIPE_NAMES
+
+    p.add_argument("--recipe", choices=RECIPE_NAMES, default=DEFAULT_RECIPE,
+                   help="the policy recipe of every run (gt-grid-paper-recipe always uses 'paper'; docs/policy.md)")
     p.add_argument("--skip-cost", action="store_true", help="skip the computation-cost benchmark")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
 
@@ -34,6 +38,6 @@ def run(args: argparse.Namespace) -> int:
             raise StereoNavError(f"unknown run(s) {', '.join(bad)}; choose from {', '.join(sorted(known))}")
         runs = tuple(r for r in RUNS if r.name in args.only)
     paths = reproduce(args.preset, args.out, runs=runs, workers=args.workers, progress=not args.no_progress,
-                      skip_cost=args.skip_cost, threads=args.threads)
+                      skip_cost=args.skip_cost, threads=args.threads, recipe=args.recipe)
     print(f"report written: {paths.get('report')}")
     return 0

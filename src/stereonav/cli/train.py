@@ -37,7 +37,12 @@ def configure(p: argparse.ArgumentParser) -> None:
                    choices=("snn", "gt-grid", "resnet", "mono-depth", "stereo-depth", "sgbm"),
                    help="what to train")
     p.add_argument("--data", required=True, help="dataset directory (from `stereonav collect`)")
+    from stereonav.configs.recipes import DEFAULT_RECIPE, RECIPE_NAMES
+
     p.add_argument("--preset", default="cpu", choices=PRESET_NAMES, help="epochs, batch size, resolution")
+    p.add_argument("--recipe", default=DEFAULT_RECIPE, choices=RECIPE_NAMES,
+                   help=f"the policy recipe on top of the preset (docs/policy.md): 'paper' = the paper's "
+                        f"memoryless MSE policy with BatchNorm; default: {DEFAULT_RECIPE}")
     p.add_argument("--out", required=True, help="run directory (checkpoints, logs, curves, model.pt)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out exactly where it stopped")
     p.add_argument("--no-modular", dest="modular", action="store_false",
@@ -95,7 +100,6 @@ def resolve_preset(args: argparse.Namespace):
             train[name] = getattr(args, arg)
     if not args.progress:
         train["progress"] = False
-    model = {"grid_n": args.grid}
     options = dict(args.model_option)
     if args.resnet_weights is not None:
         if args.method != "resnet":
@@ -103,9 +107,10 @@ def resolve_preset(args: argparse.Namespace):
         if not args.resnet_weights.is_file():
             raise SystemExit(f"stereonav train: --resnet-weights: no such file {args.resnet_weights}")
         options["resnet_weights"] = str(args.resnet_weights.resolve())
-    if options:
-        model["options"] = {**preset.model.options, **options}
-    return preset.replace(train=train, model=model)
+    from stereonav.configs.recipes import apply_recipe
+
+    preset = preset.replace(model={"grid_n": args.grid})
+    return apply_recipe(preset, args.method, args.recipe, train_overrides=train, model_overrides=options)
 
 
 def run(args: argparse.Namespace) -> int:

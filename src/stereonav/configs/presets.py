@@ -123,6 +123,8 @@ class Preset:
     model: ModelConfig = field(default_factory=ModelConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
+    recipe: str = "paper"
+    """The policy recipe applied on top (:mod:`stereonav.configs.recipes`); ``paper`` changes nothing."""
 
     def replace(self, **sections: Any) -> "Preset":
         """A copy with some fields of some sections changed: ``p.replace(train={"amp": True})``."""
@@ -220,7 +222,7 @@ def from_dict(d: dict) -> Preset:
     d = dict(d)
     sections = {"data": DataConfig, "model": ModelConfig, "train": TrainConfig, "eval": EvalConfig}
     kwargs = {k: build(cls, d.pop(k)) for k, cls in sections.items() if k in d}
-    unknown = set(d) - {"name", "description"}
+    unknown = set(d) - {"name", "description", "recipe"}
     if unknown:
         raise ValueError(f"unknown Preset field(s): {', '.join(sorted(unknown))}")
     return Preset(**d, **kwargs)

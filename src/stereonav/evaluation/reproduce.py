@@ -39,6 +39,8 @@ class Run:
     """The planner's voxel source (``gt`` | ``sgbm`` | ``snn``); None for the learned methods."""
     checkpoint_from: str | None = None
     """Evaluate with another run's model.pt (the planner on SNN's grids reads the ``snn`` run's)."""
+    recipe: str | None = None
+    """The policy recipe of this run (:mod:`stereonav.configs.recipes`); None = the reproduction's."""
 
     @property
     def trained(self) -> bool:
@@ -56,6 +58,7 @@ RUNS: tuple[Run, ...] = (
     Run("snn-no-modular", "snn", modular=False),
     Run("gt-grid-16", "gt-grid", grid_n=16),
     Run("gt-grid-4", "gt-grid", grid_n=4),
+    Run("gt-grid-paper-recipe", "gt-grid", recipe="paper"),
     Run("planner-gt", "planner", report_as="planner-gt", perception="gt"),
     Run("planner-sgbm", "planner", report_as="planner-sgbm", perception="sgbm"),
     Run("planner-snn", "planner", report_as="planner-snn", perception="snn", checkpoint_from="snn"),
@@ -90,13 +93,18 @@ def _mark(out: Path, state: dict, stage: str) -> None:
 
 
 def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] = RUNS, workers: int = 2,
-              progress: bool = True, skip_cost: bool = False, threads: int | None = None) -> dict:
+              progress: bool = True, skip_cost: bool = False, threads: int | None = None,
+              recipe: str | None = None) -> dict:
     """Run (or continue) the reproduction in ``out``; returns the report's paths.
 
     Each run is trained and then evaluated before the next one starts, so an interrupted
     reproduction already holds complete rows. ``threads`` overrides the preset's torch threads
-    (speed only, never the numbers: a resumed reproduction may change it).
+    (speed only, never the numbers: a resumed reproduction may change it). ``recipe`` is the policy
+    recipe of every run that names none (default: :data:`~stereonav.configs.recipes.DEFAULT_RECIPE`).
     """
+    from stereonav.configs.recipes import DEFAULT_RECIPE, apply_recipe, get_recipe
+
+    recipe = get_recipe(recipe or DEFAULT_RECIPE).name
     from stereonav.configs import get_preset, to_dict
     from stereonav.datasets.collect import CollectConfig, collect
     from stereonav.evaluation.agents import make_agent
@@ -150,7 +158,8 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] = RUNS, workers
     for r in runs:
         if r.trained and step(f"train:{r.name}"):
             run_dir = out / "train" / r.name
-            train_method(method=r.method, data=data, out=run_dir, preset=preset, modular=r.modular, grid_n=r.grid_n,
+            run_preset = apply_recipe(preset, r.method, r.recipe or recipe)
+            train_method(method=r.method, data=data, out=run_dir, preset=run_preset, modular=r.modular, grid_n=r.grid_n,
                          resume=(run_dir / "config.json").exists())
             _mark(out, state, f"train:{r.name}")
         if step(f"eval:{r.name}"):
