@@ -188,3 +188,18 @@ def test_cpu_preset_matches_stereo_at_half_scale_and_the_command_line_wins():
                                             "--epochs", "depth=3"]))
     assert build_training_model("stereo-depth", own, cam, grid, 64).config.stereo_scale == 1.0
     assert [(s.name, s.epochs) for s in plan_stages("stereo-depth", own.train)] == [("depth", 3), ("policy", 20)]
+
+
+def test_seeds_give_different_runs_and_a_repeated_seed_the_same(data, tmp_path):
+    import torch
+
+    assert _train(data, tmp_path / "a", "gt-grid", "--seeds", "0", "1") == 0
+    assert _train(data, tmp_path / "b", "gt-grid", "--seeds", "1") == 0
+    weights = {name: torch.load(tmp_path / name / "model.pt", weights_only=True)["state_dict"]
+               for name in ("a/seed_0", "a/seed_1", "b/seed_1")}
+    key = "policy.head.mlp.0.weight"
+    assert not torch.equal(weights["a/seed_0"][key], weights["a/seed_1"][key])
+    assert all(torch.equal(weights["a/seed_1"][k], weights["b/seed_1"][k]) for k in weights["a/seed_1"])
+    assert json.loads((tmp_path / "a" / "seed_1" / "config.json").read_text())["preset"]["train"]["seed"] == 1
+    assert _train(data, tmp_path / "c", "gt-grid", "--seeds", "2", "2") == 2
+    assert _train(data, tmp_path / "d", "gt-grid", "--seeds", "2", "--seed", "3") == 2

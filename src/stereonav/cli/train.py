@@ -64,6 +64,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--amp", action=argparse.BooleanOptionalAction, default=None,
                    help="bf16 autocast (default: the preset's choice)")
     p.add_argument("--seed", type=int, default=None, help="seed (default: the preset's)")
+    p.add_argument("--seeds", type=int, nargs="+", default=None, metavar="S",
+                   help="train one run per seed, into OUT/seed_S each (the spread over training seeds; "
+                        "scripts/policy_levers.py also evaluates them in closed loop)")
     p.add_argument("--threads", type=int, default=None,
                    help="torch intra-op threads (default: one per core; 1 is faster on a busy shared machine)")
     p.add_argument("--num-workers", type=int, default=None, help="DataLoader workers (default: the preset's)")
@@ -126,20 +129,30 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"stereonav train: error: {exc}", file=sys.stderr)
         return 2
-    summary = train_method(
-        method=args.method,
-        data=Path(args.data),
-        out=Path(args.out),
-        preset=preset,
-        modular=args.modular,
-        grid_n=args.grid,
-        resume=args.resume,
-        device=None if args.device == "auto" else args.device,
-        stop_after_epochs=args.stop_after,
-    )
-    if summary.get("is_main", True):
-        state = "finished" if summary["finished"] else "stopped (continue with --resume)"
-        print(f"stereonav train: {args.method} {state}: {len(summary['history'])} epochs; run directory {args.out}")
-        if summary["finished"]:
-            print(f"stereonav train: model for `stereonav eval`: {summary['model']}")
+    if args.seeds is not None and args.seed is not None:
+        print("stereonav train: error: give --seed or --seeds, not both", file=sys.stderr)
+        return 2
+    seeds = args.seeds if args.seeds is not None else [None]
+    if len(set(seeds)) != len(seeds):
+        print(f"stereonav train: error: --seeds repeats a seed: {seeds}", file=sys.stderr)
+        return 2
+    for seed in seeds:
+        run_preset = preset if seed is None else preset.replace(train={"seed": seed})
+        out = Path(args.out) if seed is None else Path(args.out) / f"seed_{seed}"
+        summary = train_method(
+            method=args.method,
+            data=Path(args.data),
+            out=out,
+            preset=run_preset,
+            modular=args.modular,
+            grid_n=args.grid,
+            resume=args.resume,
+            device=None if args.device == "auto" else args.device,
+            stop_after_epochs=args.stop_after,
+        )
+        if summary.get("is_main", True):
+            state = "finished" if summary["finished"] else "stopped (continue with --resume)"
+            print(f"stereonav train: {args.method} {state}: {len(summary['history'])} epochs; run directory {out}")
+            if summary["finished"]:
+                print(f"stereonav train: model for `stereonav eval`: {summary['model']}")
     return 0
