@@ -17,7 +17,7 @@ from stereonav.datasets.validate import validate_dataset
 
 REPO = Path(__file__).resolve().parents[1]
 SCENE = "apartment_0"
-EPISODES = 3
+EPISODES = 12  # enough that the signal always lands mid-collection, even on an idle machine
 
 pytestmark = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
 
