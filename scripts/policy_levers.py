@@ -57,7 +57,7 @@ def run(cmd: list[str], log: Path) -> None:
 
 
 def table(out: Path) -> list[dict]:
-    from stereonav.evaluation.metrics import difficulty_bucket
+    from stereonav.evaluation.metrics import record_difficulty
 
     rows = []
     for row_dir in sorted(p for p in out.iterdir() if p.is_dir()):
@@ -70,8 +70,7 @@ def table(out: Path) -> list[dict]:
             sr = float(np.mean([r["success"] for r in recs]))
             buckets = {}
             for r in recs:
-                euclid = float(np.hypot(r["goal"][0] - r["start"][0], r["goal"][1] - r["start"][1]))
-                buckets.setdefault(difficulty_bucket(r["geodesic_distance"], euclid), []).append(r["success"])
+                buckets.setdefault(record_difficulty(r), []).append(r["success"])
             metrics = sorted((seed_dir / "metrics.jsonl").read_text().splitlines())
             seconds = sum(json.loads(m)["seconds"] for m in metrics) if metrics else None
             per_seed.append({"seed": int(seed_dir.name.split("_")[1]), "sr": sr, "n": len(recs),

@@ -26,9 +26,10 @@ from torch.utils.data import Dataset
 
 from stereonav import constants as K
 from stereonav.datasets import schema as S
-from stereonav.datasets.reader import EpisodeReader, read_meta, scan_episodes
+from stereonav.datasets.reader import EpisodeReader, read_meta, select_episodes
 from stereonav.errors import DatasetError
 from stereonav.geometry.camera import CameraSpec
+from stereonav.geometry.fusion import MEMORIES, GridFusion
 from stereonav.geometry.grid import GridSpec
 
 GRID_KEYS = (K.VOXELS, K.GOAL, K.ACTION)
@@ -40,21 +41,13 @@ class GridDataset(Dataset):
     def __init__(self, root: str | Path, split: str = K.TRAIN, memory: str = "none",
                  memory_horizon: int | None = None, scenes: Sequence[str] | None = None,
                  progress: bool = False) -> None:
-        from stereonav.geometry.fusion import GridFusion
-
         self.root = Path(root)
         self.meta = read_meta(self.root)
         self.camera = CameraSpec.from_dict(self.meta["camera"])
         self.grid = GridSpec.from_dict(self.meta["grid"])
-        if split not in (K.TRAIN, K.VAL, "all"):
-            raise ValueError(f"split must be 'train', 'val' or 'all', got {split!r}")
-        if memory not in ("none", "fused"):
-            raise ValueError(f"memory must be 'none' or 'fused', got {memory!r}")
-        episodes = [e for e in scan_episodes(self.root) if split == "all" or e.split == split]
-        if scenes is not None:
-            episodes = [e for e in episodes if e.scene in set(scenes)]
-        if not episodes:
-            raise DatasetError(f"{self.root}: no episodes in split {split!r}")
+        if memory not in MEMORIES:
+            raise ValueError(f"memory must be one of {', '.join(MEMORIES)}, got {memory!r}")
+        episodes = select_episodes(self.root, split, scenes)
         self.split, self.memory, self.episodes = split, memory, episodes
         self.keys = GRID_KEYS
         packed, goals, actions = [], [], []
@@ -64,7 +57,7 @@ class GridDataset(Dataset):
                          unit="ep", disable=not progress, file=sys.stderr, leave=False):
             reader = EpisodeReader(info.path)
             try:
-                bits = np.asarray(reader._ds[K.VOXELS][()])  # (T, n³/8) packed
+                bits = reader.packed_voxels()  # (T, n³/8)
                 if reader.grid_n != self.grid.n:
                     raise DatasetError(f"{info.path}: {reader.grid_n}³ voxels, the dataset says {self.grid.n}³")
                 if memory == "fused":

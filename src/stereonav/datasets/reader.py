@@ -108,6 +108,19 @@ def scan_episodes(root: Path) -> list[EpisodeInfo]:
     return sorted(infos, key=lambda e: (e.scene, e.index))
 
 
+def select_episodes(root: Path, split: str, scenes=None) -> list[EpisodeInfo]:
+    """The finished episodes of ``split`` (``"train"``, ``"val"`` or ``"all"``), optionally of some
+    scenes only; DatasetError when none is left."""
+    if split not in (K.TRAIN, K.VAL, "all"):
+        raise ValueError(f"split must be 'train', 'val' or 'all', got {split!r}")
+    episodes = [e for e in scan_episodes(root) if split == "all" or e.split == split]
+    if scenes is not None:
+        episodes = [e for e in episodes if e.scene in set(scenes)]
+    if not episodes:
+        raise DatasetError(f"{root}: no episodes in split {split!r}" + (f" for scenes {list(scenes)}" if scenes else ""))
+    return episodes
+
+
 class EpisodeReader:
     """One open episode file. Frames are decoded on demand; goal/action/pose are read once."""
 
@@ -166,6 +179,10 @@ class EpisodeReader:
         if grid_n is not None and grid_n != self.grid_n:
             return S.pool_packed_voxels(bits, self.grid_n, grid_n)  # = pool_grid(unpacked, grid_n), faster
         return S.unpack_voxels(bits, self.grid_n)
+
+    def packed_voxels(self) -> np.ndarray:
+        """(T, n³ / 8) uint8: every frame's grid as stored (``np.packbits``), read in one go."""
+        return np.asarray(self._ds[K.VOXELS][()])
 
     def small(self, key: str) -> np.ndarray:
         """The whole (T, ...) array of a per-frame vector (GOAL, ACTION, POSE, ODOMETRY, STEP)."""

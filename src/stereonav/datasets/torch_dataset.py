@@ -36,7 +36,7 @@ from torch.utils.data import Dataset
 
 from stereonav import constants as K
 from stereonav.datasets import schema as S
-from stereonav.datasets.reader import HandleCache, read_meta, scan_episodes
+from stereonav.datasets.reader import HandleCache, read_meta, select_episodes
 from stereonav.errors import DatasetError
 from stereonav.geometry.camera import CameraSpec
 from stereonav.geometry.grid import GridSpec
@@ -68,8 +68,6 @@ class DemoDataset(Dataset):
         if problem:
             raise DatasetError(problem)
         self.modality = S.dataset_modality(self.meta)
-        if split not in (K.TRAIN, K.VAL, "all"):
-            raise ValueError(f"split must be 'train', 'val' or 'all', got {split!r}")
         if self.grid.n % grid_n:
             raise ValueError(f"grid_n={grid_n} does not divide the stored {self.grid.n}³ grid (use 64, 16 or 4)")
         if image_layout not in ("chw", "hwc"):
@@ -78,11 +76,7 @@ class DemoDataset(Dataset):
         self.keys = tuple(keys)
         self.grid_n = int(grid_n)
         self.image_layout = image_layout
-        episodes = [e for e in scan_episodes(self.root) if split == "all" or e.split == split]
-        if scenes is not None:
-            episodes = [e for e in episodes if e.scene in set(scenes)]
-        if not episodes:
-            raise DatasetError(f"{self.root}: no episodes in split {split!r}" + (f" for scenes {list(scenes)}" if scenes else ""))
+        episodes = select_episodes(self.root, split, scenes)
         self.episodes = episodes
         self._paths = [e.path for e in episodes]
         counts = np.array([e.num_frames for e in episodes], dtype=np.int64)

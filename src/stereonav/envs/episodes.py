@@ -102,12 +102,7 @@ def load_episodes(scene: str) -> list[Episode]:
 def episodes_for_scene(scene: str, n: int | None = None, world=None) -> list[Episode]:
     """Fixed episodes for a named scene; sampled deterministically from the name for a procedural one."""
     if scene.startswith("procedural:"):
-        if world is None:
-            from stereonav.sim.world import World
-
-            world = World()
-        world.load(scene)
-        eps = generate_episodes(scene, world.occupancy_map(), n or 10)
+        eps = _sampled_episodes(scene, n or 10, world, stream="eval")
     else:
         eps = load_episodes(scene)
     return eps if n is None else eps[:n]
@@ -135,12 +130,17 @@ def validation_scenes() -> list[str]:
 
 def validation_episodes_for_scene(scene: str, n: int, world=None) -> list[Episode]:
     """``n`` validation episodes of ``scene``, sampled from the ``val`` stream (never the test episodes)."""
+    return _sampled_episodes(scene, n, world, stream=VALIDATION_STREAM)
+
+
+def _sampled_episodes(scene: str, n: int, world, stream: str) -> list[Episode]:
+    """``n`` episodes of ``scene`` drawn from ``stream`` on its map (``world`` loads it; one is made if None)."""
     if world is None:
         from stereonav.sim.world import World
 
         world = World()
     world.load(scene)
-    return generate_episodes(scene, world.occupancy_map(), n, stream=VALIDATION_STREAM)
+    return generate_episodes(scene, world.occupancy_map(), n, stream=stream)
 
 
 def save_episodes(path: Path, scene: str, episodes: list[Episode]) -> None:

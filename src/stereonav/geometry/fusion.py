@@ -25,6 +25,9 @@ import numpy as np
 
 from stereonav.geometry.grid import GridSpec
 
+MEMORIES = ("none", "fused")
+"""What the obstacle encoder may read: this step's grid alone, or the grids fused over the episode."""
+
 # A memory cell's key packs (ix, iy, ih) in the odometry frame into one int64 (21 bits each, offset
 # so negative indices fit): ±100 km at 0.1 m cells, far more than any scene.
 _BITS = 21

@@ -12,10 +12,8 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 from stereonav.geometry.camera import CameraSpec
+from stereonav.geometry.fusion import MEMORIES
 from stereonav.geometry.grid import GridSpec
-
-
-MEMORIES = ("none", "fused")
 
 
 @dataclass

@@ -162,12 +162,11 @@ def epoch_lr(cfg: TrainConfig, epoch: int, epochs: int) -> float:
 
     A pure function of the position, so that ``--resume`` needs no scheduler state.
     """
-    schedule = getattr(cfg, "lr_schedule", "constant")
-    if schedule == "constant":
+    if cfg.lr_schedule == "constant":
         return cfg.lr
-    if schedule == "cosine":
+    if cfg.lr_schedule == "cosine":
         return cfg.lr * 0.5 * (1.0 + math.cos(math.pi * epoch / max(1, epochs)))
-    raise ValueError(f"unknown lr_schedule {schedule!r}; choose one of {', '.join(LR_SCHEDULES)}")
+    raise ValueError(f"unknown lr_schedule {cfg.lr_schedule!r}; choose one of {', '.join(LR_SCHEDULES)}")
 
 
 @torch.no_grad()
