@@ -13,6 +13,7 @@ GOAL = "goal"  # (3,) float32, (d, cos θ, sin θ) in the robot frame
 ACTION = "action"  # (2,) float32, (v, ω)
 POSE = "pose"  # (3,) float32, (x, y, yaw) in the world frame
 ODOMETRY = "odometry"  # (3,) float32, (x, y, yaw) in the frame of the episode's start pose
+WAYPOINT = "waypoint"  # (3,) float32, (d, cos θ, sin θ) of the guidance waypoint in the robot frame
 
 # Splits.
 SEEN = "seen"

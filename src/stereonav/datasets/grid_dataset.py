@@ -10,8 +10,14 @@ With ``memory="fused"`` the voxels of each frame are the episode's grids so far,
 odometry (:class:`~stereonav.geometry.fusion.GridFusion`), exactly as the deployed agent fuses
 them step by step.
 
+With ``guidance="waypoint"`` a sample also holds ``waypoint`` float32 (3,): the point the
+expert steered to at that frame (:func:`~stereonav.navigation.guidance.expert_waypoints`, a replay
+of the expert over the recorded poses on the scene's map from the scene registry). The replay
+costs ~1 ms a frame, so the waypoints are cached in ``ROOT/derived/expert_waypoints.npz``, keyed
+by episode file and checked against its frame count.
+
 A sample is a dict keyed by the ``stereonav.constants`` names: ``voxels`` uint8 (n, n, n),
-``goal`` float32 (3,), ``action`` float32 (2,).
+``goal`` float32 (3,), ``action`` float32 (2,) (and ``waypoint`` float32 (3,)).
 """
 
 from __future__ import annotations
@@ -40,16 +46,20 @@ class GridDataset(Dataset):
 
     def __init__(self, root: str | Path, split: str = K.TRAIN, memory: str = "none",
                  memory_horizon: int | None = None, scenes: Sequence[str] | None = None,
-                 progress: bool = False) -> None:
+                 progress: bool = False, guidance: str = "none") -> None:
         self.root = Path(root)
         self.meta = read_meta(self.root)
         self.camera = CameraSpec.from_dict(self.meta["camera"])
         self.grid = GridSpec.from_dict(self.meta["grid"])
         if memory not in MEMORIES:
             raise ValueError(f"memory must be one of {', '.join(MEMORIES)}, got {memory!r}")
+        from stereonav.navigation.guidance import GUIDANCES
+
+        if guidance not in GUIDANCES:
+            raise ValueError(f"guidance must be one of {', '.join(GUIDANCES)}, got {guidance!r}")
         episodes = select_episodes(self.root, split, scenes)
-        self.split, self.memory, self.episodes = split, memory, episodes
-        self.keys = GRID_KEYS
+        self.split, self.memory, self.guidance, self.episodes = split, memory, guidance, episodes
+        self.keys = GRID_KEYS + ((K.WAYPOINT,) if guidance == "waypoint" else ())
         packed, goals, actions = [], [], []
         from tqdm import tqdm
 
@@ -73,6 +83,10 @@ class GridDataset(Dataset):
         self._bits = np.concatenate(packed)
         self._goal = torch.from_numpy(np.concatenate(goals))
         self._action = torch.from_numpy(np.concatenate(actions))
+        self._waypoint = None
+        if guidance == "waypoint":
+            self._waypoint = torch.from_numpy(np.concatenate(load_expert_waypoints(self.root, episodes, self.meta,
+                                                                                   progress=progress)))
 
     def __len__(self) -> int:
         return int(self._bits.shape[0])
@@ -80,4 +94,64 @@ class GridDataset(Dataset):
     def __getitem__(self, index: int) -> dict[str, torch.Tensor]:
         n = self.grid.n
         vox = np.unpackbits(self._bits[int(index)]).reshape(n, n, n)
-        return {K.VOXELS: torch.from_numpy(vox), K.GOAL: self._goal[index], K.ACTION: self._action[index]}
+        sample = {K.VOXELS: torch.from_numpy(vox), K.GOAL: self._goal[index], K.ACTION: self._action[index]}
+        if self._waypoint is not None:
+            sample[K.WAYPOINT] = self._waypoint[index]
+        return sample
+
+
+WAYPOINT_CACHE = Path("derived") / "expert_waypoints.npz"
+
+
+def load_expert_waypoints(root: Path, episodes, meta: dict, progress: bool = False) -> list[np.ndarray]:
+    """Per episode of ``episodes``, its (T, 3) expert waypoints: from the cache, else replayed (and cached)."""
+    import os
+
+    from tqdm import tqdm
+
+    from stereonav.expert.agent import ExpertConfig
+    from stereonav.navigation.guidance import expert_waypoints
+    from stereonav.navigation.occupancy import OccupancyMap
+    from stereonav.sim.scenes import MAP_RESOLUTION, get_scene
+
+    cache_path = Path(root) / WAYPOINT_CACHE
+    cache: dict[str, np.ndarray] = {}
+    if cache_path.is_file():
+        try:
+            with np.load(cache_path) as z:
+                cache = {k: z[k] for k in z.files}
+        except (OSError, ValueError):  # a corrupt cache is rebuilt, never trusted
+            cache = {}
+    expert = ExpertConfig(controller=meta.get("config", {}).get("expert_controller", "pursuit"))
+    maps: dict[str, OccupancyMap] = {}
+    out, added = [], False
+    for info in tqdm(episodes, desc="expert waypoints", unit="ep", disable=not progress, file=sys.stderr, leave=False):
+        key = Path(info.path).name
+        reader = EpisodeReader(info.path)
+        try:
+            n_frames = int(reader.attrs["num_frames"])
+            cached = cache.get(key)
+            if cached is not None and len(cached) == n_frames:
+                out.append(cached.astype(np.float32))
+                continue
+            scene = str(reader.attrs["scene"])
+            if scene not in maps:
+                try:
+                    grid, origin = get_scene(scene).occupancy()
+                except Exception as exc:
+                    raise DatasetError(f"{info.path}: waypoint guidance replays the expert on the map of scene "
+                                       f"{scene!r}, which the scene registry cannot build ({exc})") from exc
+                maps[scene] = OccupancyMap(grid, origin, MAP_RESOLUTION)
+            wp = expert_waypoints(maps[scene], reader.attrs["start"], reader.attrs["goal_xy"],
+                                  reader.small(K.POSE), expert)
+        finally:
+            reader.close()
+        cache[key] = wp
+        out.append(wp)
+        added = True
+    if added:
+        cache_path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = cache_path.with_name(cache_path.name + ".tmp.npz")
+        np.savez(tmp, **cache)
+        os.replace(tmp, cache_path)
+    return out

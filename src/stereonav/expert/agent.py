@@ -125,6 +125,8 @@ class ExpertAgent:
         self._turning = False
         self.replans = 0
         self.safety_stops = 0
+        self.target = np.zeros(2)
+        """World (x, y) the last ``act`` steered towards: its pure-pursuit target, the goal once stopped."""
 
     # -- Agent protocol -----------------------------------------------------------------------
     def reset(self, info: dict[str, Any]) -> None:
@@ -137,6 +139,7 @@ class ExpertAgent:
         self._turning = False
         self.replans = 0
         self.safety_stops = 0
+        self.target = self.goal.copy()
         if not self._plan(pose[:2]):
             raise NoPathError(
                 f"the expert found no path from {np.round(pose[:2], 3).tolist()} to {np.round(self.goal, 3).tolist()} "
@@ -152,6 +155,7 @@ class ExpertAgent:
         d_goal = float(np.linalg.norm(self.goal - xy))
         if d_goal <= cfg.stop_distance:
             self._turning = False
+            self.target = self.goal.copy()
             return np.zeros(2, dtype=np.float32)
 
         cross_track = self._project(xy)
@@ -163,6 +167,7 @@ class ExpertAgent:
             target = self._target(xy)
             if target is None:
                 target = self.path[min(1, len(self.path) - 1)]
+        self.target = np.asarray(target, dtype=np.float64).copy()
 
         alpha = float(wrap_angle(math.atan2(target[1] - xy[1], target[0] - xy[0]) - yaw))
         if cfg.controller == "proportional":

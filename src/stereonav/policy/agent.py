@@ -1,7 +1,9 @@
 """``LearnedAgent``: any trained method behind the :class:`stereonav.agents.Agent` protocol.
 
 Observation in (one control step): ``LEFT``/``RIGHT`` uint8 (H, W, 3), ``GOAL`` (3,) float and,
-for ``gt-grid`` only, ``VOXELS`` (n, n, n). Action out: float32 ``(v, ω)`` clipped to the robot's
+for ``gt-grid`` only, ``VOXELS`` (n, n, n). A ``gt-grid`` model with ``guidance="waypoint"`` also
+gets this step's waypoint from a :class:`~stereonav.navigation.guidance.PathGuide` on the same
+voxels and ``info["pose"]`` as wheel odometry. Action out: float32 ``(v, ω)`` clipped to the robot's
 limits. The model runs in eval mode under ``torch.inference_mode()``, in bf16 autocast when that
 is faster on this CPU (AMX), through :func:`~stereonav.policy.inference.optimize_for_inference`
 (BatchNorm folded, exact cheaper layers, channels-last; ``optimize=False`` runs the model as is;
@@ -15,7 +17,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from stereonav.constants import GOAL, LEFT, RIGHT, VOXELS
+from stereonav.constants import GOAL, LEFT, RIGHT, VOXELS, WAYPOINT
 from stereonav.geometry.camera import CameraSpec
 from stereonav.geometry.grid import GridSpec
 from stereonav.geometry.robot import RobotSpec
@@ -59,6 +61,16 @@ class LearnedAgent:
 
             self._fusion = GridFusion(grid, camera.baseline / 2.0, getattr(cfg, "memory_horizon", None))
         self._start_pose = None
+        self.guidance = getattr(cfg, "guidance", "none")
+        self._guide = None
+        if self.guidance == "waypoint":
+            if not self.needs_voxels:
+                raise ValueError(f"waypoint guidance maps the voxel observation, which only gt-grid reads at "
+                                 f"inference; {self.method!r} was configured with it")
+            from stereonav.navigation.guidance import make_path_guide
+            from stereonav.navigation.planner_agent import GroundTruthVoxels
+
+            self._guide = make_path_guide(GroundTruthVoxels(), "gt", camera, grid)
         if bf16 is None:
             bf16 = self.method in _BF16_METHODS and cpu_has_amx_bf16()
         self.bf16 = bool(bf16)
@@ -70,7 +82,11 @@ class LearnedAgent:
             self.model = model.eval()
 
     def reset(self, info: dict[str, Any]) -> None:
-        """A new episode: forget the fused grids (the paper's policy is reactive and keeps nothing)."""
+        """A new episode: forget the fused grids and the guide's map (the paper's policy keeps nothing)."""
+        if self._guide is not None:
+            if info is None or "pose" not in info:
+                raise KeyError("a waypoint-guided agent needs info['pose'] at reset (its odometry origin)")
+            self._guide.reset(info)
         if self._fusion is not None:
             self._fusion.reset()
             if info is None or "pose" not in info:
@@ -101,6 +117,10 @@ class LearnedAgent:
         if goal is None or goal.shape != (3,):
             raise ValueError(f"observation needs {GOAL!r} of shape (3,), got {None if goal is None else goal.shape}")
         batch = {GOAL: torch.from_numpy(goal)[None]}
+        if self._guide is not None:
+            if info is None or "pose" not in info:
+                raise KeyError("a waypoint-guided agent needs info['pose'] every step (wheel odometry)")
+            batch[WAYPOINT] = torch.from_numpy(self._guide.waypoint(obs, info))[None]
         if self.method != "gt-grid":
             batch[LEFT] = self._image(obs, LEFT)
             batch[RIGHT] = self._image(obs, RIGHT)

@@ -17,7 +17,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from stereonav.constants import ACTION, GOAL, LEFT, RIGHT, VOXELS
+from stereonav.constants import ACTION, GOAL, LEFT, RIGHT, VOXELS, WAYPOINT
 from stereonav.perception.blocks import check_image_size, images_to_tensor, imagenet_normalize
 from stereonav.perception.losses import max_pool_grid
 from stereonav.policy.action_head import decode, head_loss, head_outputs
@@ -45,7 +45,8 @@ class NavModel(nn.Module):
             raise TypeError(f"{type(self).__name__} needs a {self.config_class.__name__}, got {type(config).__name__}")
         self.config = config
         self.policy = PolicyModule(goal_features=config.goal_features, hidden=config.hidden,
-                                   out_features=head_outputs(config.head, config.action_bins), norm=config.norm)
+                                   out_features=head_outputs(config.head, config.action_bins), norm=config.norm,
+                                   goal_inputs=6 if config.guidance == "waypoint" else 3)
 
     # ---- stage ------------------------------------------------------------------------------
     @property
@@ -77,9 +78,15 @@ class NavModel(nn.Module):
         return left, right
 
     def goal(self, batch: dict) -> torch.Tensor:
+        """(B, 3) goal, or (B, 6) goal ‖ waypoint under waypoint guidance (stereonav.navigation.guidance)."""
         goal = require(batch, GOAL).float().to(self._device())
         if goal.ndim != 2 or goal.shape[1] != 3:
             raise ValueError(f"{GOAL} must be (B, 3) = (d, cos θ, sin θ), got shape {tuple(goal.shape)}")
+        if self.config.guidance == "waypoint":
+            waypoint = require(batch, WAYPOINT).float().to(self._device())
+            if waypoint.shape != goal.shape:
+                raise ValueError(f"{WAYPOINT} must be (B, 3) like {GOAL}, got shape {tuple(waypoint.shape)}")
+            goal = torch.cat((goal, waypoint), dim=1)  # (B, 6)
         return goal
 
     def action(self, batch: dict) -> torch.Tensor:

@@ -48,6 +48,10 @@ class PolicyConfig:
     the methods whose policy reads a voxel grid at inference (``gt-grid``)."""
     memory_horizon: int | None = None
     """``fused`` memory: remember the obstacles of the last this-many steps (None = the whole episode)."""
+    guidance: str = "none"
+    """What the policy reads besides the goal: ``none`` (the paper) or ``waypoint`` (a point a
+    short way along a path to the goal: the expert's target in training, the planner's A* on the
+    odometry-fused map at deployment; :mod:`stereonav.navigation.guidance`). Only ``gt-grid``."""
     alpha: float = 0.1
     """Weight of the behaviour-cloning MSE in the joint loss L = L_p + α·L_o."""
     stage: str = "policy"
@@ -70,6 +74,10 @@ class PolicyConfig:
             raise ValueError(f"unknown policy normalisation {self.norm!r}; choose one of {', '.join(NORMS)}")
         if self.memory not in MEMORIES:
             raise ValueError(f"unknown memory {self.memory!r}; choose one of {', '.join(MEMORIES)}")
+        from stereonav.navigation.guidance import GUIDANCES
+
+        if self.guidance not in GUIDANCES:
+            raise ValueError(f"unknown guidance {self.guidance!r}; choose one of {', '.join(GUIDANCES)}")
         if self.stage not in self.stages:
             raise ValueError(f"stage {self.stage!r} is not one of {self.stages} for method {self.method!r}")
 

@@ -79,15 +79,19 @@ def fold_stride2_kernel(weight: torch.Tensor) -> torch.Tensor:
 
 
 class GoalEncoder(nn.Module):
-    """(d, cos θ, sin θ) (B, 3) → h_g (B, 16)."""
+    """(d, cos θ, sin θ) (B, 3) → h_g (B, 16); with waypoint guidance the goal's and the waypoint's, (B, 6)."""
 
-    def __init__(self, out_features: int = GOAL_FEATURES):
+    def __init__(self, out_features: int = GOAL_FEATURES, in_features: int = 3):
         super().__init__()
-        self.fc = nn.Sequential(nn.Linear(3, out_features), nn.ReLU(inplace=True))
+        if in_features not in (3, 6):
+            raise ValueError(f"the goal encoder reads 3 (goal) or 6 (goal ‖ waypoint) values, got {in_features}")
+        self.in_features = in_features
+        self.fc = nn.Sequential(nn.Linear(in_features, out_features), nn.ReLU(inplace=True))
 
     def forward(self, goal: torch.Tensor) -> torch.Tensor:
-        if goal.ndim != 2 or goal.shape[1] != 3:
-            raise ValueError(f"goal must be (B, 3) = (d, cos θ, sin θ), got shape {tuple(goal.shape)}")
+        if goal.ndim != 2 or goal.shape[1] != self.in_features:
+            raise ValueError(f"goal must be (B, {self.in_features}) = (d, cos θ, sin θ)"
+                             f"{' ‖ waypoint' if self.in_features == 6 else ''}, got shape {tuple(goal.shape)}")
         return self.fc(goal.to(self.fc[0].weight.dtype))
 
 
@@ -132,9 +136,9 @@ class PolicyModule(nn.Module):
     """f_o: (h_o, goal) → action output. Owns the goal encoder and the MLP (the obstacle encoder is per method)."""
 
     def __init__(self, obstacle_features: int = OBSTACLE_FEATURES, goal_features: int = GOAL_FEATURES,
-                 hidden=(256, 128, 64), out_features: int = 2, norm: str = "batch"):
+                 hidden=(256, 128, 64), out_features: int = 2, norm: str = "batch", goal_inputs: int = 3):
         super().__init__()
-        self.goal_encoder = GoalEncoder(goal_features)
+        self.goal_encoder = GoalEncoder(goal_features, goal_inputs)
         self.head = PolicyHead(obstacle_features, goal_features, hidden, out_features, norm)
 
     def forward(self, h_o: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:

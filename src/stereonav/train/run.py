@@ -142,14 +142,18 @@ def train_method(*, method: str, data: Path, out: Path, preset: Preset, modular:
 
         memory = getattr(model.config, "memory", "none")
         horizon = getattr(model.config, "memory_horizon", None)
+        guidance = getattr(model.config, "guidance", "none")
 
         def make_dataset(split: str, keys):
             # the full grid: the model max-pools to its own size (and checks the shape)
             if set(keys) <= set(GRID_KEYS):  # a stage on ground-truth grids: in memory, optionally fused
                 return GridDataset(data, split=split, memory=memory, memory_horizon=horizon,
-                                   progress=preset.train.progress)
+                                   progress=preset.train.progress, guidance=guidance)
             if memory != "none":
                 raise ValueError(f"memory {memory!r} fuses ground-truth grids; stage keys {keys} read images")
+            if guidance != "none":
+                raise ValueError(f"guidance {guidance!r} is built for ground-truth grid stages; stage keys {keys} "
+                                 "read images")
             return DemoDataset(data, split=split, keys=keys, grid_n=grid.n)
 
         def datasets(stage):

@@ -1,0 +1,112 @@
+"""Waypoint guidance for a learned policy: the next point to steer to, ``(d, cos θ, sin θ)`` in the robot frame.
+
+A reactive policy sees a 6.4 m cube in front of the robot and a goal that may lie behind two
+walls; on winding episodes the action the expert took is not a function of that view (docs/policy.md).
+With ``guidance="waypoint"`` the policy also reads a *waypoint* a short way along a path to the
+goal, so that the long-range choice (which door) is made by a path and the policy learns the
+short-range one (how to drive there past what it sees). The waypoint uses the goal's encoding
+(docs/conventions.md: θ positive to the left of the heading).
+
+Where the waypoint comes from:
+
+* **training** — :func:`expert_waypoints` replays the expert over an episode's recorded poses
+  and returns, per frame, the point it steered to (its pure-pursuit target on the global A*
+  path, :attr:`ExpertAgent.target`). The label is then the expert's action towards that point:
+  a clean mapping, which behaviour cloning learns;
+* **deployment** — :class:`PathGuide` (not privileged): the classical planner's map fused with
+  odometry from the method's own voxels (:class:`~stereonav.navigation.planner_agent.PlannerAgent`,
+  unknown = free), A* on it, and the same target rule as the expert's: ``lookahead`` metres along
+  the path from the robot's projection, pulled back (not below ``min_lookahead``) until the
+  straight line to it is free on the map inflated by the robot's radius plus ``los_margin``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Callable
+
+import numpy as np
+
+from stereonav.constants import GOAL
+from stereonav.geometry.frames import goal_in_robot_frame
+from stereonav.navigation import planner as P
+from stereonav.navigation.geodesic import inflate, line_of_sight
+from stereonav.navigation.occupancy import OccupancyMap
+from stereonav.navigation.planner_agent import PERCEPTION_DEFAULTS, PlannerAgent, PlannerConfig
+
+GUIDANCES = ("none", "waypoint")
+"""What besides the goal the policy reads: nothing (the paper), or a path waypoint (this module)."""
+
+
+def expert_waypoints(occupancy_map: OccupancyMap, start, goal_xy, poses, expert_config=None) -> np.ndarray:
+    """(T, 3) float32: per recorded pose, the point the expert steered to, as ``(d, cos θ, sin θ)``.
+
+    The expert is deterministic given the poses it is asked at, so replaying it over an
+    episode's recorded poses (from ``start``, towards ``goal_xy`` on the scene's global map)
+    reproduces the targets it had when it acted, DAgger and DART episodes included (their poses
+    are the executed ones, the expert was asked at each).
+    """
+    from stereonav.expert.agent import ExpertAgent
+
+    expert = ExpertAgent(expert_config)
+    expert.reset({"occupancy_map": occupancy_map, "pose": np.asarray(start, dtype=np.float64),
+                  "goal_xy": np.asarray(goal_xy, dtype=np.float64)})
+    out = np.zeros((len(poses), 3), dtype=np.float32)
+    for t, pose in enumerate(np.asarray(poses, dtype=np.float64)):
+        expert.act({}, {"pose": pose})
+        out[t] = goal_in_robot_frame(pose, expert.target)
+    return out
+
+
+class PathGuide(PlannerAgent):
+    """The planner's odometry-fused map and A*, without its follower: :meth:`waypoint` per step."""
+
+    def __init__(self, perception: Callable[[dict], np.ndarray], camera=None, grid=None,
+                 config: PlannerConfig | None = None, lookahead: float = 0.4, min_lookahead: float = 0.15,
+                 los_margin: float = 0.03) -> None:
+        if not 0 < min_lookahead <= lookahead:
+            raise ValueError(f"PathGuide needs 0 < min_lookahead <= lookahead, got {min_lookahead}, {lookahead}")
+        super().__init__(perception, camera, grid, config)
+        # The expert's target rule (ExpertConfig: lookahead 0.4, min_lookahead 0.15, los_margin 0.03),
+        # so that deployment waypoints mean what the training ones meant.
+        self.target_lookahead, self.min_lookahead, self.los_margin = lookahead, min_lookahead, los_margin
+
+    def act(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
+        raise TypeError("PathGuide gives waypoints (waypoint()), not actions; use PlannerAgent to drive")
+
+    def waypoint(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
+        """(3,) float32 ``(d, cos θ, sin θ)`` of this step's waypoint in the robot frame; updates the map."""
+        cfg = self.config
+        if "pose" not in info:
+            raise KeyError("waypoint guidance reads wheel odometry from info['pose']")
+        pose = self.odometry.update(info["pose"])
+        self.observe(pose, self.perception(observation))
+        goal = P.goal_to_map(pose, observation[GOAL])
+        self.steps += 1
+        if math.hypot(*(goal - pose[:2])) <= cfg.stop_distance:
+            return goal_in_robot_frame(pose, goal)
+        occ = self.map.occupancy_map(cfg.miss_weight)
+        self._maybe_replan(occ, pose, goal)
+        path = self.path if self.path is not None else np.stack([pose[:2], goal])
+        return goal_in_robot_frame(pose, self.target_on(occ, pose, path))
+
+    def target_on(self, occ: OccupancyMap, pose: np.ndarray, path: np.ndarray) -> np.ndarray:
+        """The farthest point ≤ ``lookahead`` along ``path`` in sight of the robot (≥ ``min_lookahead``)."""
+        s0, _ = P.project_on_path(path, pose[:2])
+        radius = self.config.robot.radius
+        for extra in dict.fromkeys((self.los_margin, 0.0)):
+            visible = inflate(occ, radius + extra)
+            if not visible.is_free(pose[:2]):
+                continue
+            s = s0 + self.target_lookahead
+            while s >= s0 + self.min_lookahead - 1e-9:
+                p = P.point_at(path, s)
+                if line_of_sight(visible, pose[:2], p):
+                    return p
+                s -= visible.resolution
+        return P.point_at(path, s0 + self.target_lookahead)
+
+
+def make_path_guide(perception: Callable[[dict], np.ndarray], source: str, camera=None, grid=None) -> PathGuide:
+    """A :class:`PathGuide` on ``perception``'s voxels with the planner's settings for ``source`` (gt, sgbm, snn)."""
+    return PathGuide(perception, camera, grid, PlannerConfig(**PERCEPTION_DEFAULTS[source]))

@@ -1,0 +1,153 @@
+"""Waypoint guidance (stereonav.navigation.guidance): the expert's targets in training, the planner's at deployment."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from stereonav import constants as K
+from stereonav.datasets import schema as S
+from stereonav.datasets.collect import CollectConfig
+from stereonav.datasets.reader import EpisodeReader, episode_files
+from stereonav.expert.agent import ExpertAgent, ExpertConfig
+from stereonav.geometry.grid import GridSpec
+from stereonav.navigation.guidance import PathGuide, expert_waypoints
+from stereonav.navigation.occupancy import OccupancyMap
+from stereonav.navigation.planner_agent import GroundTruthVoxels, PlannerConfig
+
+
+def _wall_map() -> OccupancyMap:
+    """A 6 m × 4 m room, a wall across x = 3 with a door at y ∈ [3, 3.6]."""
+    grid = np.zeros((80, 120), dtype=bool)  # 5 cm cells, rows along y
+    grid[[0, -1], :] = True
+    grid[:, [0, -1]] = True
+    grid[:, 60] = True
+    grid[60:72, 60] = False  # the door
+    return OccupancyMap(grid, (0.0, 0.0), 0.05)
+
+
+def test_expert_waypoints_replay_the_experts_targets_and_actions():
+    occ = _wall_map()
+    start, goal = np.array([1.0, 1.0, 0.0]), np.array([5.0, 1.0])
+    expert = ExpertAgent(ExpertConfig())
+    expert.reset({"occupancy_map": occ, "pose": start, "goal_xy": goal})
+    from stereonav.geometry.robot import integrate_unicycle
+
+    pose, poses, targets = start.copy(), [], []
+    for _ in range(120):
+        poses.append(pose.copy())
+        action = expert.act({}, {"pose": pose})
+        targets.append(expert.target.copy())
+        pose = integrate_unicycle(pose, float(action[0]), float(action[1]), 0.2)
+        if np.linalg.norm(pose[:2] - goal) < 0.25:
+            break
+    assert np.linalg.norm(pose[:2] - goal) < 0.36  # it got through the door
+    wp = expert_waypoints(occ, start, goal, poses)
+    assert wp.shape == (len(poses), 3) and wp.dtype == np.float32
+    from stereonav.geometry.frames import goal_in_robot_frame
+
+    for p, t, w in zip(poses, targets, wp):
+        assert np.allclose(w, goal_in_robot_frame(p, t), atol=1e-6)
+    assert wp[:, 0].max() <= ExpertConfig().lookahead + 0.05  # lookahead along the path (+ the robot's offset from it)
+    assert np.allclose(wp[:, 1] ** 2 + wp[:, 2] ** 2, 1.0, atol=1e-5)
+    # at the start the goal is straight ahead, but the waypoint turns left towards the door (y = 3.3)
+    assert wp[0, 2] > 0.3
+
+
+def _wall_voxels(grid: GridSpec, forward: float, left_from: float, left_to: float) -> np.ndarray:
+    """A (n, n, n) grid with a wall ``forward`` metres ahead spanning grid x in [left_from, left_to]."""
+    vox = np.zeros(grid.shape, dtype=np.uint8)
+    s = grid.voxel_size
+    iz = int(forward / s)
+    ix0, ix1 = int((left_from - grid.x_min) / s), int((left_to - grid.x_min) / s)
+    vox[max(ix0, 0):min(ix1, grid.n), 1:8, iz:iz + 2] = 1
+    return vox
+
+
+@pytest.mark.parametrize("side", [1.0, -1.0])
+def test_path_guide_leads_round_a_wall_it_sees(side):
+    grid = GridSpec()
+    guide = PathGuide(GroundTruthVoxels(), grid=grid, config=PlannerConfig())
+    guide.reset({"pose": np.zeros(3)})
+    goal = np.array([4.0, 1.0, 0.0], np.float32)  # 4 m straight ahead
+    free = guide.waypoint({K.VOXELS: np.zeros(grid.shape, np.uint8), K.GOAL: goal}, {"pose": np.zeros(3)})
+    assert free[0] == pytest.approx(0.4, abs=0.02) and free[1] == pytest.approx(1.0, abs=1e-3)
+
+    guide.reset({"pose": np.zeros(3)})
+    # a wall 1.5 m ahead, open on the ``side`` (left for +1): the path, and the waypoint, go that way
+    lo, hi = (-3.2, 0.8) if side > 0 else (-0.8, 3.2)
+    obs = {K.VOXELS: _wall_voxels(grid, 1.5, lo, hi), K.GOAL: goal}
+    wp = guide.waypoint(obs, {"pose": np.zeros(3)})
+    assert guide.path is not None
+    assert wp[0] <= 0.4 + 1e-6
+    assert side * wp[2] > 0.2  # θ beyond ~12° towards the opening
+    with pytest.raises(TypeError, match="waypoint"):
+        guide.act(obs, {"pose": np.zeros(3)})
+
+
+def test_guided_model_reads_goal_and_waypoint_and_round_trips(tmp_path):
+    from stereonav.policy.checkpoint import load_checkpoint, save_checkpoint
+    from stereonav.policy.factory import build_model
+
+    model = build_model("gt-grid", policy_grid=16, guidance="waypoint", norm="layer").eval()
+    assert model.policy.goal_encoder.fc[0].in_features == 6
+    batch = {K.VOXELS: torch.zeros(2, 64, 64, 64), K.GOAL: torch.tensor([[2.0, 1.0, 0.0]] * 2),
+             K.WAYPOINT: torch.tensor([[0.4, 0.0, 1.0], [0.4, 0.0, -1.0]])}
+    with torch.inference_mode():
+        action = model.predict_action(batch)
+    assert action.shape == (2, 2)
+    with pytest.raises(KeyError, match="waypoint"):
+        model.predict_action({k: v for k, v in batch.items() if k != K.WAYPOINT})
+    path = save_checkpoint(tmp_path / "m.pt", model, model.config, "gt-grid")
+    loaded, config, _ = load_checkpoint(path, expected_method="gt-grid")
+    assert config.guidance == "waypoint"
+    with torch.inference_mode():
+        assert torch.allclose(loaded.eval().predict_action(batch), action)
+    with pytest.raises(ValueError, match="guidance"):
+        build_model("gt-grid", guidance="compass")
+
+
+def test_grid_dataset_serves_the_experts_waypoints_from_a_cache(tmp_path):
+    from tests.test_grid_modality import CAM, SCENE, _collect_in_process
+
+    from stereonav.datasets.grid_dataset import WAYPOINT_CACHE, GridDataset
+
+    cfg = CollectConfig(scenes=(SCENE,), episodes_per_scene=1, resolution=CAM.resolution, max_steps=80,
+                        modality=S.GRID)
+    _collect_in_process(tmp_path, cfg)
+    ds = GridDataset(tmp_path, split="all", guidance="waypoint")
+    assert K.WAYPOINT in ds.keys and (tmp_path / WAYPOINT_CACHE).is_file()
+    [path] = episode_files(tmp_path)
+    r = EpisodeReader(path)
+    try:
+        from stereonav.sim.scenes import MAP_RESOLUTION, get_scene
+
+        grid, origin = get_scene(SCENE).occupancy()
+        expected = expert_waypoints(OccupancyMap(grid, origin, MAP_RESOLUTION), r.attrs["start"],
+                                    r.attrs["goal_xy"], r.small(K.POSE))
+        # the replayed expert acts as the recorded one did, so its targets are the ones it steered to
+        occ = OccupancyMap(grid, origin, MAP_RESOLUTION)
+        expert = ExpertAgent(ExpertConfig())
+        expert.reset({"occupancy_map": occ, "pose": r.attrs["start"], "goal_xy": r.attrs["goal_xy"]})
+        replayed = np.stack([expert.act({}, {"pose": p}) for p in r.small(K.POSE)])
+        assert np.array_equal(replayed, r.small(K.ACTION))
+    finally:
+        r.close()
+    got = torch.stack([ds[i][K.WAYPOINT] for i in range(len(ds))]).numpy()
+    assert np.array_equal(got, expected)
+    # the second load reads the cache (a cache for another frame count would be replayed again)
+    again = GridDataset(tmp_path, split="all", guidance="waypoint")
+    assert torch.equal(again._waypoint, ds._waypoint)
+    assert K.WAYPOINT not in GridDataset(tmp_path, split="all")[0]
+
+
+def test_guidance_needs_a_grid_reading_method():
+    from stereonav.policy.agent import LearnedAgent
+    from stereonav.policy.factory import build_model
+
+    model = build_model("sgbm", guidance="waypoint")
+    with pytest.raises(ValueError, match="guidance"):
+        LearnedAgent(model, model.config.camera, model.config.grid)
