@@ -39,6 +39,11 @@ ROWS: dict[str, tuple[str, list[str]]] = {
                                                   "--model-option", "memory=fused"]),
     "opt+cls+1000demos": ("demos1000", OPT + ["--epochs", "policy=3", "--model-option", "norm=layer",
                                               "--model-option", "head=classification"]),
+    "opt+cls+guide": ("demos", OPT + ["--epochs", "policy=8", "--model-option", "norm=layer",
+                                      "--model-option", "head=classification", "--model-option", "guidance=waypoint"]),
+    "opt+cls+guide+1000demos": ("demos1000", OPT + ["--epochs", "policy=3", "--model-option", "norm=layer",
+                                                    "--model-option", "head=classification",
+                                                    "--model-option", "guidance=waypoint"]),
 }
 
 

@@ -142,12 +142,82 @@ def test_grid_dataset_serves_the_experts_waypoints_from_a_cache(tmp_path):
     again = GridDataset(tmp_path, split="all", guidance="waypoint")
     assert torch.equal(again._waypoint, ds._waypoint)
     assert K.WAYPOINT not in GridDataset(tmp_path, split="all")[0]
+    from stereonav.datasets.torch_dataset import DemoDataset
+
+    demo = DemoDataset(tmp_path, split="all", keys=(K.VOXELS, K.GOAL, K.ACTION), guidance="waypoint")
+    assert all(torch.equal(demo[i][K.WAYPOINT], ds[i][K.WAYPOINT]) for i in range(len(ds)))
 
 
-def test_guidance_needs_a_grid_reading_method():
+def test_guidance_needs_a_method_with_voxels():
     from stereonav.policy.agent import LearnedAgent
     from stereonav.policy.factory import build_model
 
-    model = build_model("sgbm", guidance="waypoint")
-    with pytest.raises(ValueError, match="guidance"):
+    model = build_model("resnet", guidance="waypoint", pretrained=False)
+    with pytest.raises(ValueError, match="guidance maps voxels"):
         LearnedAgent(model, model.config.camera, model.config.grid)
+    snn16 = build_model("snn", guidance="waypoint", policy_grid=16)
+    with pytest.raises(ValueError, match="policy_grid=64"):
+        LearnedAgent(snn16, snn16.config.camera, snn16.config.grid)
+
+
+def test_perceive_then_decide_is_predict_action():
+    from stereonav.policy.factory import build_model
+
+    torch.manual_seed(0)
+    model = build_model("snn", camera=__import__("stereonav.geometry.camera", fromlist=["CameraSpec"]).CameraSpec(96, 54),
+                        guidance="waypoint", head="classification", norm="layer").eval()
+    batch = {K.LEFT: torch.randint(0, 255, (1, 54, 96, 3), dtype=torch.uint8),
+             K.RIGHT: torch.randint(0, 255, (1, 54, 96, 3), dtype=torch.uint8),
+             K.GOAL: torch.tensor([[2.0, 0.6, 0.8]]), K.WAYPOINT: torch.tensor([[0.4, 0.0, 1.0]])}
+    with torch.inference_mode():
+        h_o, voxels = model.perceive(batch)
+        assert voxels.shape == (1, 64, 64, 64) and h_o.shape == (1, 256)
+        assert torch.equal(model.decide(h_o, batch), model.predict_action(batch))
+
+
+def test_sgbm_agent_with_guidance_drives_in_closed_loop():
+    """The deployment path for a method with its own voxels: SGBM's grid feeds both the policy and the guide."""
+    from stereonav.envs import PointNavEnv
+    from stereonav.envs.episodes import load_episodes
+    from stereonav.policy.agent import LearnedAgent
+    from stereonav.policy.factory import build_model
+    from stereonav.geometry.camera import CameraSpec
+
+    cam = CameraSpec(96, 54)
+    model = build_model("sgbm", camera=cam, guidance="waypoint", norm="layer")
+    agent = LearnedAgent(model, cam, model.config.grid)
+    env = PointNavEnv("apartment_0", resolution=cam.resolution, max_steps=3)
+    try:
+        obs, info = env.reset(options={"episode": load_episodes("apartment_0")[0]})
+        agent.reset(info)
+        for _ in range(3):
+            action = agent.act(obs, info)
+            assert action.shape == (2,) and np.all(np.isfinite(action))
+            obs, _, terminated, truncated, info = env.step(action)
+            if terminated or truncated:
+                break
+        assert agent._guide.steps >= 1
+    finally:
+        env.close()
+
+
+def test_init_from_copies_matching_weights_and_names_the_rest(tmp_path):
+    from stereonav.errors import CheckpointError
+    from stereonav.policy.checkpoint import save_checkpoint
+    from stereonav.policy.factory import build_model
+    from stereonav.train.run import init_weights
+
+    torch.manual_seed(0)
+    old = build_model("gt-grid", policy_grid=16)  # the paper's goal encoder: 3 inputs
+    path = save_checkpoint(tmp_path / "old.pt", old, old.config, "gt-grid")
+    new = build_model("gt-grid", policy_grid=16, guidance="waypoint")
+    got = init_weights(new, path, "gt-grid", ["obstacle_encoder", "policy.goal_encoder"])
+    assert got["skipped"] == ["policy.goal_encoder.fc.0.weight"]  # (16, 3) vs (16, 6)
+    assert all(n.startswith(("obstacle_encoder", "policy.goal_encoder")) for n in got["loaded"])
+    for name, tensor in new.obstacle_encoder.state_dict().items():
+        assert torch.equal(tensor, old.obstacle_encoder.state_dict()[name])
+    assert not torch.equal(new.policy.head.mlp[0].weight, old.policy.head.mlp[0].weight)  # not asked for
+    with pytest.raises(CheckpointError, match="'gt-grid' checkpoint, training 'sgbm'"):
+        init_weights(build_model("sgbm"), path, "sgbm")
+    with pytest.raises(CheckpointError, match="no parameter"):
+        init_weights(new, path, "gt-grid", ["perception"])

@@ -75,6 +75,12 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--resnet-weights", type=Path, default=None, metavar="PATH",
                    help="resnet: a local torchvision ImageNet ResNet-18 state dict (none can be downloaded "
                         "here); the same as --model-option resnet_weights=PATH")
+    p.add_argument("--init-from", type=Path, default=None, metavar="CKPT",
+                   help="start from the weights of a checkpoint of the same method (e.g. the shipped SNN's "
+                        "perception, then train only its policy: --epochs perception=0 joint=0)")
+    p.add_argument("--init-modules", nargs="+", default=None, metavar="PREFIX",
+                   help="with --init-from: copy only the parameters under these module names (e.g. "
+                        "perception); default: every parameter whose name and shape match")
     p.add_argument("--device", default="auto", choices=("auto", "cpu", "cuda"), help="where to train")
     p.add_argument("--stop-after", type=int, default=None, metavar="N",
                    help="stop after N epochs in this invocation (resumable with --resume)")
@@ -132,6 +138,12 @@ def run(args: argparse.Namespace) -> int:
     if args.seeds is not None and args.seed is not None:
         print("stereonav train: error: give --seed or --seeds, not both", file=sys.stderr)
         return 2
+    if args.init_modules is not None and args.init_from is None:
+        print("stereonav train: error: --init-modules needs --init-from", file=sys.stderr)
+        return 2
+    if args.init_from is not None and not args.init_from.is_file():
+        print(f"stereonav train: error: --init-from: no such checkpoint {args.init_from}", file=sys.stderr)
+        return 2
     seeds = args.seeds if args.seeds is not None else [None]
     if len(set(seeds)) != len(seeds):
         print(f"stereonav train: error: --seeds repeats a seed: {seeds}", file=sys.stderr)
@@ -149,6 +161,8 @@ def run(args: argparse.Namespace) -> int:
             resume=args.resume,
             device=None if args.device == "auto" else args.device,
             stop_after_epochs=args.stop_after,
+            init_from=args.init_from,
+            init_modules=args.init_modules,
         )
         if summary.get("is_main", True):
             state = "finished" if summary["finished"] else "stopped (continue with --resume)"

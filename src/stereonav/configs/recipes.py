@@ -9,8 +9,10 @@ optimisation: a batch of 128 stereo pairs does not fit this machine's memory for
 * ``paper`` — the paper's policy: memoryless, MSE regression of (v, ω), BatchNorm, the preset's
   optimisation (the ``cpu`` preset: batch 8, every 10th frame, 20 epochs, lr 1e-3 constant).
 * ``ours`` — what the lever study measured to work (docs/policy.md): LayerNorm instead of
-  BatchNorm, a classification head over joint (v, ω) bins, and on ground-truth grids batches of
-  128 over every frame with a cosine schedule and weight decay.
+  BatchNorm, a classification head over joint (v, ω) bins, and on ground-truth grids waypoint
+  guidance (the policy also reads a waypoint on the planner's A* path over its odometry-fused
+  map: :mod:`stereonav.navigation.guidance`) and batches of 128 over every frame with a cosine
+  schedule and weight decay.
 """
 
 from __future__ import annotations
@@ -38,9 +40,10 @@ RECIPES: dict[str, PolicyRecipe] = {
     "paper": PolicyRecipe("paper", "the paper's policy: memoryless, MSE regression, BatchNorm, the preset's optimisation"),
     "ours": PolicyRecipe(
         "ours",
-        "LayerNorm, joint (v, ω) classification; on ground-truth grids batch 128 over every frame, cosine lr, "
-        "weight decay 1e-4, 8 epochs",
+        "LayerNorm, joint (v, ω) classification; on ground-truth grids waypoint guidance and batch 128 over "
+        "every frame, cosine lr, weight decay 1e-4, 8 epochs",
         model={"norm": "layer", "head": "classification"},
+        grid_model={"guidance": "waypoint"},
         grid_train={preset: {"batch_size": 128, "frame_stride": 1, "lr_schedule": "cosine", "weight_decay": 1e-4,
                              "policy_epochs": 8, "amp": False} for preset in ("cpu", "paper")},
     ),

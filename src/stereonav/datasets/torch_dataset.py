@@ -18,6 +18,8 @@ pose        float32 (3,)                           (x, y, yaw); only when asked 
 odometry    float32 (3,)                           (x, y, yaw) in the episode's start frame;
                                                    only when asked for
 step        int64 ()                               control-step index; only when asked for
+waypoint    float32 (3,)                           (d, cos θ, sin θ) of the expert's target;
+                                                   only with ``guidance="waypoint"``
 ==========  =====================================  =========================================
 
 An image-free dataset (``collect --modality grid``) serves every key but ``left`` / ``right``
@@ -56,6 +58,7 @@ class DemoDataset(Dataset):
         image_layout: str = "chw",
         scenes: Sequence[str] | None = None,
         max_open_files: int = 64,
+        guidance: str = "none",
     ) -> None:
         self.root = Path(root)
         self.meta = read_meta(self.root)
@@ -82,6 +85,14 @@ class DemoDataset(Dataset):
         counts = np.array([e.num_frames for e in episodes], dtype=np.int64)
         self._ends = np.cumsum(counts)  # frame i lives in episode searchsorted(ends, i, 'right')
         self._handles = HandleCache(max_open_files)
+        self._waypoint = None
+        if guidance == "waypoint":  # the expert's targets (stereonav.datasets.grid_dataset), cached
+            from stereonav.datasets.grid_dataset import load_expert_waypoints
+
+            self._waypoint = torch.from_numpy(np.concatenate(load_expert_waypoints(self.root, episodes, self.meta)))
+            self.keys = self.keys + (K.WAYPOINT,)
+        elif guidance != "none":
+            raise ValueError(f"guidance must be 'none' or 'waypoint', got {guidance!r}")
 
     def __len__(self) -> int:
         return int(self._ends[-1])
@@ -97,8 +108,10 @@ class DemoDataset(Dataset):
     def __getitem__(self, index: int) -> dict[str, torch.Tensor]:
         e, t = self.locate(int(index))
         reader = self._handles.get(self._paths[e])
-        arrays = reader.frame(t, self.keys, self.grid_n)
+        arrays = reader.frame(t, tuple(k for k in self.keys if k != K.WAYPOINT), self.grid_n)
         out: dict[str, torch.Tensor] = {}
+        if self._waypoint is not None:
+            out[K.WAYPOINT] = self._waypoint[int(index)]
         for key, arr in arrays.items():
             if key in S.IMAGE_KEYS:
                 img = torch.from_numpy(arr)  # (H, W, 3) uint8

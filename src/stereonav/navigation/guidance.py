@@ -61,7 +61,7 @@ def expert_waypoints(occupancy_map: OccupancyMap, start, goal_xy, poses, expert_
 class PathGuide(PlannerAgent):
     """The planner's odometry-fused map and A*, without its follower: :meth:`waypoint` per step."""
 
-    def __init__(self, perception: Callable[[dict], np.ndarray], camera=None, grid=None,
+    def __init__(self, perception: Callable[[dict], np.ndarray] | None, camera=None, grid=None,
                  config: PlannerConfig | None = None, lookahead: float = 0.4, min_lookahead: float = 0.15,
                  los_margin: float = 0.03) -> None:
         if not 0 < min_lookahead <= lookahead:
@@ -74,13 +74,22 @@ class PathGuide(PlannerAgent):
     def act(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
         raise TypeError("PathGuide gives waypoints (waypoint()), not actions; use PlannerAgent to drive")
 
-    def waypoint(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
-        """(3,) float32 ``(d, cos θ, sin θ)`` of this step's waypoint in the robot frame; updates the map."""
+    def waypoint(self, observation: dict[str, np.ndarray], info: dict[str, Any],
+                 voxels: np.ndarray | None = None) -> np.ndarray:
+        """(3,) float32 ``(d, cos θ, sin θ)`` of this step's waypoint in the robot frame; updates the map.
+
+        ``voxels``: this step's (n, n, n) grid when the caller already has it (a learned agent's own
+        perception); else the guide's ``perception`` makes it from the observation.
+        """
         cfg = self.config
         if "pose" not in info:
             raise KeyError("waypoint guidance reads wheel odometry from info['pose']")
+        if voxels is None:
+            if self.perception is None:
+                raise ValueError("this PathGuide has no perception of its own: pass the step's voxels")
+            voxels = self.perception(observation)
         pose = self.odometry.update(info["pose"])
-        self.observe(pose, self.perception(observation))
+        self.observe(pose, voxels)
         goal = P.goal_to_map(pose, observation[GOAL])
         self.steps += 1
         if math.hypot(*(goal - pose[:2])) <= cfg.stop_distance:
@@ -107,6 +116,9 @@ class PathGuide(PlannerAgent):
         return P.point_at(path, s0 + self.target_lookahead)
 
 
-def make_path_guide(perception: Callable[[dict], np.ndarray], source: str, camera=None, grid=None) -> PathGuide:
-    """A :class:`PathGuide` on ``perception``'s voxels with the planner's settings for ``source`` (gt, sgbm, snn)."""
+def make_path_guide(perception: Callable[[dict], np.ndarray] | None, source: str, camera=None,
+                    grid=None) -> PathGuide:
+    """A :class:`PathGuide` with the planner's settings for voxels from ``source`` (gt, sgbm, snn).
+
+    ``perception`` None: the caller passes each step's voxels to :meth:`PathGuide.waypoint`."""
     return PathGuide(perception, camera, grid, PlannerConfig(**PERCEPTION_DEFAULTS[source]))

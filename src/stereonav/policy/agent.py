@@ -26,6 +26,24 @@ from stereonav.geometry.robot import RobotSpec
 _BF16_METHODS = ("snn", "resnet", "mono-depth", "stereo-depth")
 
 
+GUIDED_METHODS = {"gt-grid": "gt", "snn": "snn", "sgbm": "sgbm"}
+"""Methods that can take waypoint guidance (they have voxels to map), and the planner settings each uses."""
+GUIDE_THRESHOLD = 0.5
+"""Occupancy probability above which a predicted voxel goes into the guide's map."""
+
+
+def _make_guide(method: str, cfg, camera: CameraSpec, grid: GridSpec):
+    from stereonav.navigation.guidance import make_path_guide
+
+    if method not in GUIDED_METHODS:
+        raise ValueError(f"waypoint guidance maps voxels, which {method!r} does not produce; it works for "
+                         f"{', '.join(GUIDED_METHODS)}")
+    if method == "snn" and cfg.policy_grid != grid.n:
+        raise ValueError(f"waypoint guidance maps SNN's {grid.n}³ voxels; this model's policy reads "
+                         f"{cfg.policy_grid}³ (use policy_grid={grid.n})")
+    return make_path_guide(None, GUIDED_METHODS[method], camera, grid)
+
+
 def cpu_has_amx_bf16() -> bool:
     try:
         return bool(torch.cpu._is_amx_tile_supported())
@@ -64,13 +82,7 @@ class LearnedAgent:
         self.guidance = getattr(cfg, "guidance", "none")
         self._guide = None
         if self.guidance == "waypoint":
-            if not self.needs_voxels:
-                raise ValueError(f"waypoint guidance maps the voxel observation, which only gt-grid reads at "
-                                 f"inference; {self.method!r} was configured with it")
-            from stereonav.navigation.guidance import make_path_guide
-            from stereonav.navigation.planner_agent import GroundTruthVoxels
-
-            self._guide = make_path_guide(GroundTruthVoxels(), "gt", camera, grid)
+            self._guide = _make_guide(self.method, cfg, camera, grid)
         if bf16 is None:
             bf16 = self.method in _BF16_METHODS and cpu_has_amx_bf16()
         self.bf16 = bool(bf16)
@@ -80,6 +92,16 @@ class LearnedAgent:
             self.model = optimize_for_inference(model, bf16=self.bf16, compile=compile)
         else:
             self.model = model.eval()
+
+    def _waypoint(self, obs: dict, info: dict[str, Any] | None, voxels: torch.Tensor | None) -> np.ndarray:
+        """This step's waypoint from the guide, mapping the voxels the policy's features came from."""
+        if info is None or "pose" not in info:
+            raise KeyError("a waypoint-guided agent needs info['pose'] every step (wheel odometry)")
+        if self.needs_voxels:
+            grid = np.asarray(obs[VOXELS])  # this step's ground truth (the guide fuses it itself)
+        else:
+            grid = (voxels[0].float() > GUIDE_THRESHOLD).to(torch.uint8).cpu().numpy()
+        return self._guide.waypoint(obs, info, voxels=grid)
 
     def reset(self, info: dict[str, Any]) -> None:
         """A new episode: forget the fused grids and the guide's map (the paper's policy keeps nothing)."""
@@ -117,10 +139,6 @@ class LearnedAgent:
         if goal is None or goal.shape != (3,):
             raise ValueError(f"observation needs {GOAL!r} of shape (3,), got {None if goal is None else goal.shape}")
         batch = {GOAL: torch.from_numpy(goal)[None]}
-        if self._guide is not None:
-            if info is None or "pose" not in info:
-                raise KeyError("a waypoint-guided agent needs info['pose'] every step (wheel odometry)")
-            batch[WAYPOINT] = torch.from_numpy(self._guide.waypoint(obs, info))[None]
         if self.method != "gt-grid":
             batch[LEFT] = self._image(obs, LEFT)
             batch[RIGHT] = self._image(obs, RIGHT)
@@ -138,7 +156,13 @@ class LearnedAgent:
     def act(self, observation: dict[str, np.ndarray], info: dict[str, Any] | None = None) -> np.ndarray:
         batch = self.batch(observation, info)
         with torch.inference_mode(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.bf16):
-            action = self.model.predict_action(batch)[0].float().cpu().numpy()
+            if self._guide is None:
+                action = self.model.predict_action(batch)
+            else:
+                h_o, voxels = self.model.perceive(batch)
+                batch[WAYPOINT] = torch.from_numpy(self._waypoint(observation, info, voxels))[None]
+                action = self.model.decide(h_o, batch)
+            action = action[0].float().cpu().numpy()
         if not np.all(np.isfinite(action)):
             raise FloatingPointError(f"{self.method} model produced a non-finite action {action.tolist()}")
         return self.robot.clip_action(action).astype(np.float32)

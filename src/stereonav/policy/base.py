@@ -120,10 +120,20 @@ class NavModel(nn.Module):
             raise ValueError(f"batch sizes differ: {h_o.shape[0]} observations but {goal.shape[0]} goals")
         return self.policy(h_o, goal)
 
+    def perceive(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """``(h_o, voxels)``: the obstacle features and the (B, n, n, n) occupancy they were computed
+        from on the full grid (None where the method has none; ground truth for ``gt-grid`` is the
+        caller's own). Waypoint guidance maps these voxels between :meth:`perceive` and :meth:`decide`."""
+        return self.obstacle_features(batch), None
+
+    def decide(self, h_o: torch.Tensor, batch: dict) -> torch.Tensor:
+        """(B, 2) actions from the obstacle features and the batch's goal (and waypoint)."""
+        return decode(self.config.head, self.config.action_bins, self._act(h_o, self.goal(batch)))
+
     def predict_action(self, batch: dict) -> torch.Tensor:
         """(B, 2) actions from the observation; call under ``torch.inference_mode()`` and ``eval()``."""
-        out = self._act(self.obstacle_features(batch), self.goal(batch))
-        return decode(self.config.head, self.config.action_bins, out)
+        h_o, _ = self.perceive(batch)
+        return self.decide(h_o, batch)
 
     def policy_loss(self, batch: dict, h_o: torch.Tensor) -> tuple[torch.Tensor, dict[str, float]]:
         pred = self._act(h_o, self.goal(batch))

@@ -56,6 +56,12 @@ class InferenceModel(nn.Module):
     def predict_action(self, batch: dict) -> torch.Tensor:
         return self._run(self.model.predict_action, batch).float()
 
+    def perceive(self, batch: dict):
+        return self._run(self.model.perceive, batch)
+
+    def decide(self, h_o: torch.Tensor, batch: dict) -> torch.Tensor:
+        return self._run(lambda b: self.model.decide(h_o, b), batch).float()
+
     def predict_voxels(self, batch: dict, only_finest: bool = True) -> dict[int, torch.Tensor]:
         out = self._run(lambda b: self.model.predict_voxels(b, only_finest=only_finest), batch)
         return {k: v.float() for k, v in out.items()}

@@ -10,6 +10,7 @@ import os
 import random
 import sys
 from pathlib import Path
+from typing import Sequence
 
 from stereonav import __version__
 from stereonav.configs import Preset, to_dict
@@ -83,9 +84,40 @@ def build_training_model(method: str, preset: Preset, camera, grid, grid_n: int)
         raise ValueError(f"cannot build the {method!r} model: {exc}") from exc
 
 
+def init_weights(model, checkpoint: Path, method: str, modules: Sequence[str] | None = None) -> dict[str, list[str]]:
+    """Copy into ``model`` the tensors of a ``method`` checkpoint whose names and shapes match.
+
+    ``modules``: only names under these prefixes (e.g. ``["perception"]``). Returns the names
+    ``loaded`` and those ``skipped`` (a shape that differs, e.g. a goal encoder that reads a waypoint).
+    """
+    from stereonav.policy.checkpoint import read_checkpoint
+
+    payload = read_checkpoint(checkpoint)
+    if payload["method"] != method:
+        raise CheckpointError(f"--init-from {checkpoint} is a {payload['method']!r} checkpoint, training {method!r}")
+    own = model.state_dict()
+    loaded, skipped = [], []
+    for name, tensor in payload["state_dict"].items():
+        if modules and not any(name == m or name.startswith(m + ".") for m in modules):
+            continue
+        if name in own and tuple(own[name].shape) == tuple(tensor.shape):
+            own[name] = tensor
+            loaded.append(name)
+        else:
+            skipped.append(name)
+    if not loaded:
+        raise CheckpointError(f"--init-from {checkpoint}: no parameter of {modules or 'the model'} matches this model")
+    model.load_state_dict(own)
+    return {"loaded": loaded, "skipped": skipped}
+
+
 def train_method(*, method: str, data: Path, out: Path, preset: Preset, modular: bool = True, grid_n: int = 64,
-                 resume: bool = False, device: str | None = None, stop_after_epochs: int | None = None) -> dict:
-    """Train ``method`` on the dataset in ``data`` into the run directory ``out``; returns fit's summary."""
+                 resume: bool = False, device: str | None = None, stop_after_epochs: int | None = None,
+                 init_from: Path | None = None, init_modules: Sequence[str] | None = None) -> dict:
+    """Train ``method`` on the dataset in ``data`` into the run directory ``out``; returns fit's summary.
+
+    ``init_from``: start from a checkpoint's weights (:func:`init_weights`; ignored on ``resume``,
+    which continues from the run's own checkpoint)."""
     import torch
 
     from stereonav.datasets.grid_dataset import GRID_KEYS, GridDataset
@@ -110,6 +142,11 @@ def train_method(*, method: str, data: Path, out: Path, preset: Preset, modular:
 
         _seed_everything(preset.train.seed)
         model = build_training_model(method, preset, camera, grid, grid_n)
+        if init_from is not None:
+            got = init_weights(model, Path(init_from), method, init_modules)
+            print(f"[train] initialised {len(got['loaded'])} tensors from {init_from}"
+                  + (f"; {len(got['skipped'])} of another shape left as built" if got["skipped"] else ""),
+                  file=sys.stderr)
         stages = plan_stages(method, preset.train, modular=modular, grid_n=grid_n, model=model)
         from stereonav.datasets.schema import missing_keys_message
         from stereonav.train.stages import method_keys
@@ -120,6 +157,8 @@ def train_method(*, method: str, data: Path, out: Path, preset: Preset, modular:
         if problem:
             raise DatasetError(problem)
         config = run_config(method, data, preset, modular, grid_n, dist.world_size, str(dist.device), stages)
+        if init_from is not None:
+            config["init_from"] = {"checkpoint": str(Path(init_from).resolve()), "modules": list(init_modules or [])}
 
         # config.json: checked against the saved one on --resume, written by rank 0 before any epoch.
         config_path = out / "config.json"
@@ -151,10 +190,7 @@ def train_method(*, method: str, data: Path, out: Path, preset: Preset, modular:
                                    progress=preset.train.progress, guidance=guidance)
             if memory != "none":
                 raise ValueError(f"memory {memory!r} fuses ground-truth grids; stage keys {keys} read images")
-            if guidance != "none":
-                raise ValueError(f"guidance {guidance!r} is built for ground-truth grid stages; stage keys {keys} "
-                                 "read images")
-            return DemoDataset(data, split=split, keys=keys, grid_n=grid.n)
+            return DemoDataset(data, split=split, keys=keys, grid_n=grid.n, guidance=guidance)
 
         def datasets(stage):
             train = make_dataset("train", stage.keys)

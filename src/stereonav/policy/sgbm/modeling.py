@@ -44,5 +44,8 @@ class SGBMModel(NavModel):
         return torch.from_numpy(np.stack(grids)).to(self._device()).float()
 
     def obstacle_features(self, batch: dict) -> torch.Tensor:
-        grid = max_pool_grid(self.sgbm_grid(batch), self.config.policy_grid)
-        return self.obstacle_encoder(grid)
+        return self.perceive(batch)[0]
+
+    def perceive(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor | None]:
+        full = self.sgbm_grid(batch)  # (B, n, n, n)
+        return self.obstacle_encoder(max_pool_grid(full, self.config.policy_grid)), full

@@ -40,8 +40,12 @@ class SNNModel(NavModel):
         return self.perception(left, right, only_finest=only_finest)
 
     def obstacle_features(self, batch: dict) -> torch.Tensor:
-        grid = self.predict_voxels(batch, only_finest=True)[self.config.policy_grid]
-        return self.obstacle_encoder(grid)  # (B, 256)
+        return self.perceive(batch)[0]
+
+    def perceive(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor | None]:
+        grid = self.predict_voxels(batch, only_finest=True)[self.config.policy_grid]  # (B, s, s, s)
+        full = grid if self.config.policy_grid == self.config.grid.n else None
+        return self.obstacle_encoder(grid), full  # (B, 256)
 
     def _level_weights(self) -> dict[int, float] | None:
         if self.config.level_weights is None:
