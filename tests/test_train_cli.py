@@ -44,8 +44,10 @@ def data(tmp_path_factory) -> Path:
 
 
 def _train(data: Path, out: Path, *extra: str) -> int:
+    # Synthetic scenes have no map to replay the expert's waypoints on (the 'ours' recipe guides gt-grid).
+    unguided = ["--model-option", "guidance=none"] if extra[0] == "gt-grid" else []
     return main(["train", "--method", extra[0], "--data", str(data), "--preset", "smoke", "--out", str(out),
-                 "--no-progress", *extra[1:]])
+                 "--no-progress", *unguided, *extra[1:]])
 
 
 def _metrics(out: Path) -> list[dict]:
@@ -109,7 +111,8 @@ def test_torchrun_two_cpu_processes_on_gloo(data, tmp_path):
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node", "2",
            "-m", "stereonav.cli.main", "train", "--method", "gt-grid", "--data", str(data), "--preset", "smoke",
-           "--out", str(out), "--epochs", "policy=2", "--device", "cpu", "--no-progress"]
+           "--out", str(out), "--epochs", "policy=2", "--device", "cpu", "--no-progress",
+           "--model-option", "guidance=none"]
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
     config = json.loads((out / "config.json").read_text())
@@ -203,3 +206,11 @@ def test_seeds_give_different_runs_and_a_repeated_seed_the_same(data, tmp_path):
     assert json.loads((tmp_path / "a" / "seed_1" / "config.json").read_text())["preset"]["train"]["seed"] == 1
     assert _train(data, tmp_path / "c", "gt-grid", "--seeds", "2", "2") == 2
     assert _train(data, tmp_path / "d", "gt-grid", "--seeds", "2", "--seed", "3") == 2
+
+
+def test_a_guided_policy_on_scenes_without_a_map_is_refused_before_writing(data, tmp_path):
+    out = tmp_path / "guided"
+    code = main(["train", "--method", "gt-grid", "--data", str(data), "--preset", "smoke", "--out", str(out),
+                 "--no-progress"])  # the 'ours' recipe: waypoint guidance
+    assert code != 0
+    assert not out.exists()

@@ -103,6 +103,26 @@ class GridDataset(Dataset):
 WAYPOINT_CACHE = Path("derived") / "expert_waypoints.npz"
 
 
+def check_waypoint_scenes(meta: dict, root: Path) -> None:
+    """Raise :class:`DatasetError` unless the scene registry can build the map of every scene in ``meta``.
+
+    The expert's waypoints are replayed on the scenes' maps, so a dataset of scenes the registry
+    does not know (e.g. synthetic test data) cannot train a waypoint-guided policy.
+    """
+    from stereonav.sim.scenes import get_scene
+
+    unknown = []
+    for scene in meta.get("scenes", []):
+        try:
+            get_scene(scene)
+        except Exception:
+            unknown.append(scene)
+    if unknown:
+        raise DatasetError(f"{root}: waypoint guidance replays the expert on each scene's map, and the scene "
+                           f"registry does not know {', '.join(map(repr, unknown))}; train without it "
+                           "(--model-option guidance=none, or --recipe paper)")
+
+
 def load_expert_waypoints(root: Path, episodes, meta: dict, progress: bool = False) -> list[np.ndarray]:
     """Per episode of ``episodes``, its (T, 3) expert waypoints: from the cache, else replayed (and cached)."""
     import os

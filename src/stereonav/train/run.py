@@ -156,6 +156,10 @@ def train_method(*, method: str, data: Path, out: Path, preset: Preset, modular:
         problem = missing_keys_message(probe.meta, needed, data, needed_by=f"training {method!r}")
         if problem:
             raise DatasetError(problem)
+        if getattr(model.config, "guidance", "none") == "waypoint":
+            from stereonav.datasets.grid_dataset import check_waypoint_scenes
+
+            check_waypoint_scenes(probe.meta, data)  # refused before anything is written
         config = run_config(method, data, preset, modular, grid_n, dist.world_size, str(dist.device), stages)
         if init_from is not None:
             config["init_from"] = {"checkpoint": str(Path(init_from).resolve()), "modules": list(init_modules or [])}
