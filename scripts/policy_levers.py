@@ -76,7 +76,8 @@ def table(out: Path) -> list[dict]:
             buckets = {}
             for r in recs:
                 buckets.setdefault(record_difficulty(r), []).append(r["success"])
-            metrics = sorted((seed_dir / "metrics.jsonl").read_text().splitlines())
+            metrics_path = seed_dir / "metrics.jsonl"  # none for an untrained reference (the planner)
+            metrics = sorted(metrics_path.read_text().splitlines()) if metrics_path.exists() else []
             seconds = sum(json.loads(m)["seconds"] for m in metrics) if metrics else None
             per_seed.append({"seed": int(seed_dir.name.split("_")[1]), "sr": sr, "n": len(recs),
                              "spl": float(np.mean([r["spl"] for r in recs])),
@@ -107,7 +108,7 @@ def write_table(out: Path) -> None:
             bk.append(f"{np.mean(vals):.2f}" if vals else "–")
         mins = [s["train_seconds"] / 60 for s in seeds if s["train_seconds"]]
         lines.append(f"| {r['row']} | {r['sr_mean']:.2f}{spread} | {per} | {spl:.2f} | {coll:.0%} | {' / '.join(bk)} | "
-                     f"{np.mean(mins):.1f} |")
+                     f"{f'{np.mean(mins):.1f}' if mins else '–'} |")
     (out / "levers.md").write_text("\n".join(lines) + "\n")
 
 

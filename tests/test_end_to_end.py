@@ -16,7 +16,7 @@ def test_smoke_reproduction(tmp_path):
     out = tmp_path / "repro"
     env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
     cmd = [sys.executable, "-m", "stereonav.cli.main", "reproduce", "--preset", "smoke", "--out", str(out),
-           "--only", *RUNS, "--skip-cost", "--no-progress"]
+           "--only", *RUNS, "--skip-cost", "--no-progress", "--seeds", "0", "1"]
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900)
     assert proc.returncode == 0, proc.stderr[-4000:]
 
@@ -32,6 +32,12 @@ def test_smoke_reproduction(tmp_path):
             assert 0.0 <= r["spl"] <= 1.0 and r["navigation_error"] >= 0.0
             assert r["spl"] <= float(r["success"]) + 1e-9
             assert math.isfinite(r["path_length"])
+
+    # --seeds 0 1: the cheap runs again with seed 1, and their spread over seeds
+    assert (out / "eval" / "gt-grid-seed1" / "episodes.jsonl").is_file() and not (out / "eval" / "snn-seed1").exists()
+    seeds = json.loads((report / "seeds.json").read_text())
+    assert sorted(r["run"] for r in seeds) == ["gt-grid", "sgbm"]
+    assert all([e["seed"] for e in r["seeds"]] == [0, 1] and r["all"]["sd"] is not None for r in seeds)
 
     # a second invocation finds every stage done and only rewrites the report
     proc2 = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)

@@ -83,3 +83,37 @@ def test_bad_thread_and_step_counts_are_refused_before_anything_is_written(tmp_p
     assert main(["eval", "--method", "expert", "--scenes", "apartment_0", "--out", str(tmp_path / "e"),
                  "--max-steps", "0"]) == 2
     assert not (tmp_path / "r").exists() and not (tmp_path / "e").exists()
+
+
+def test_seeds_add_copies_of_the_cheap_runs_and_a_seed_table(tmp_path):
+    import json
+
+    from stereonav.evaluation.reproduce import RUNS, seed_table, with_seeds, write_seed_table
+
+    runs = with_seeds(RUNS, [0, 1, 2, 1], preset_seed=0)
+    names = [r.name for r in runs]
+    assert len(names) == len(set(names))
+    assert "gt-grid-seed1" in names and "gt-grid-4-seed2" in names and "sgbm-seed2" in names
+    assert "gt-grid-seed0" not in names  # the run itself is the preset's seed
+    assert not any(n.startswith(("snn-seed", "resnet-seed", "planner-gt-seed")) for n in names)
+    copy = next(r for r in runs if r.name == "sgbm-seed1")
+    assert copy.seed == 1 and copy.seed_of == "sgbm" and copy.report_as is None and copy.method == "sgbm"
+
+    def write(name, outcomes):  # (split, success, collisions)
+        d = tmp_path / "eval" / name
+        d.mkdir(parents=True)
+        recs = [{"scene": "s", "episode_id": str(i), "split": sp, "success": ok, "collisions": c, "spl": float(ok),
+                 "navigation_error": 0.0, "path_length": 1.0, "geodesic_distance": 1.0, "steps": 1}
+                for i, (sp, ok, c) in enumerate(outcomes)]
+        (d / "episodes.jsonl").write_text("".join(json.dumps(r) + "\n" for r in recs))
+
+    write("sgbm", [("seen", True, 0), ("novel", False, 1)])  # seed 0: 0.5 (seen 1, novel 0)
+    write("sgbm-seed1", [("seen", True, 0), ("novel", True, 0)])  # seed 1: 1.0
+    finished = {"eval:sgbm", "eval:sgbm-seed1"}
+    [row] = seed_table(tmp_path, runs, 0, finished)
+    assert row["run"] == "sgbm" and [e["seed"] for e in row["seeds"]] == [0, 1]
+    assert row["all"]["mean"] == 0.75 and abs(row["all"]["sd"] - 0.3536) < 1e-3
+    assert row["seen"] == {"mean": 1.0, "sd": 0.0} and row["novel"]["mean"] == 0.5
+    assert [e["collision_ended"] for e in row["seeds"]] == [1, 0]
+    path = write_seed_table([row], tmp_path / "report")
+    assert "| sgbm | 0.75 ± 0.35 | 1.00 ± 0.00 | 0.50 ± 0.71 |" in path.read_text()

@@ -20,6 +20,9 @@ def configure(p: argparse.ArgumentParser) -> None:
 
     p.add_argument("--recipe", choices=RECIPE_NAMES, default=DEFAULT_RECIPE,
                    help="the policy recipe of every run (gt-grid-paper-recipe always uses 'paper'; docs/policy.md)")
+    p.add_argument("--seeds", type=int, nargs="+", default=None, metavar="S",
+                   help="also train and evaluate the cheap runs (gt-grid, its ablations, sgbm) with these "
+                        "training seeds, as RUN-seedS; report/seeds.md gives SR mean ± spread over seeds")
     p.add_argument("--skip-cost", action="store_true", help="skip the computation-cost benchmark")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
 
@@ -38,6 +41,6 @@ def run(args: argparse.Namespace) -> int:
             raise StereoNavError(f"unknown run(s) {', '.join(bad)}; choose from {', '.join(sorted(known))}")
         runs = tuple(r for r in RUNS if r.name in args.only)
     paths = reproduce(args.preset, args.out, runs=runs, workers=args.workers, progress=not args.no_progress,
-                      skip_cost=args.skip_cost, threads=args.threads, recipe=args.recipe)
+                      skip_cost=args.skip_cost, threads=args.threads, recipe=args.recipe, seeds=args.seeds)
     print(f"report written: {paths.get('report')}")
     return 0

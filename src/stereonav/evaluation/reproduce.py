@@ -16,6 +16,7 @@ resume from their own checkpoints.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 import time
@@ -41,6 +42,10 @@ class Run:
     """Evaluate with another run's model.pt (the planner on SNN's grids reads the ``snn`` run's)."""
     recipe: str | None = None
     """The policy recipe of this run (:mod:`stereonav.configs.recipes`); None = the reproduction's."""
+    seed: int | None = None
+    """The training seed; None = the preset's. Extra seeds of a run are copies named ``RUN-seedS``."""
+    seed_of: str | None = None
+    """For such a copy: the run it repeats with another seed (its row in ``report/seeds.md``)."""
 
     @property
     def trained(self) -> bool:
@@ -63,6 +68,81 @@ RUNS: tuple[Run, ...] = (
     Run("planner-sgbm", "planner", report_as="planner-sgbm", perception="sgbm"),
     Run("planner-snn", "planner", report_as="planner-snn", perception="snn", checkpoint_from="snn"),
 )
+
+
+SEEDED_METHODS = ("gt-grid", "sgbm")
+"""The methods cheap enough to train with several seeds in a ``cpu`` reproduction (``--seeds``)."""
+
+
+def with_seeds(runs: tuple[Run, ...], seeds, preset_seed: int) -> tuple[Run, ...]:
+    """``runs`` plus, for each run of a :data:`SEEDED_METHODS` method, one copy per extra seed.
+
+    The run itself keeps the preset's seed (its row in the main table); a seed equal to it adds
+    nothing. Copies are ablation-only (``report_as`` None) and follow their run.
+    """
+    out: list[Run] = []
+    for r in runs:
+        out.append(r)
+        if r.trained and r.method in SEEDED_METHODS and r.seed_of is None:
+            out += [dataclasses.replace(r, name=f"{r.name}-seed{s}", report_as=None, seed=int(s), seed_of=r.name)
+                    for s in dict.fromkeys(seeds) if int(s) != preset_seed]
+    return tuple(out)
+
+
+def seed_table(out: Path, runs: tuple[Run, ...], preset_seed: int, finished: set[str]) -> list[dict]:
+    """Per run evaluated with several seeds: SR (all / seen / novel) of each seed, their mean and spread."""
+    import numpy as np
+
+    from stereonav.evaluation.runner import read_records
+
+    groups: dict[str, list[tuple[int, list]]] = {}
+    for r in runs:
+        base = r.seed_of or r.name
+        if f"eval:{r.name}" in finished and any(c.seed_of == base for c in runs):
+            recs = read_records(out / "eval" / r.name / "episodes.jsonl")
+            groups.setdefault(base, []).append((preset_seed if r.seed is None else r.seed, recs))
+    rows = []
+    for base, per_seed in groups.items():
+        row = {"run": base, "seeds": []}
+        for seed, recs in sorted(per_seed, key=lambda x: x[0]):
+            entry = {"seed": seed, "n": len(recs)}
+            for split in ("all", "seen", "novel"):
+                rs = [x for x in recs if split == "all" or x.get("split") == split]
+                entry[split] = float(np.mean([x["success"] for x in rs])) if rs else None
+            entry["collision_ended"] = int(sum(x["collisions"] > 0 and not x["success"] for x in recs))
+            row["seeds"].append(entry)
+        for split in ("all", "seen", "novel"):
+            vals = [e[split] for e in row["seeds"] if e[split] is not None]
+            row[split] = {"mean": float(np.mean(vals)) if vals else None,
+                          "sd": float(np.std(vals, ddof=1)) if len(vals) > 1 else None}
+        rows.append(row)
+    return rows
+
+
+def write_seed_table(rows: list[dict], report_dir: Path) -> Path | None:
+    """``report/seeds.md`` (and ``seeds.json``): SR mean ± standard deviation over training seeds."""
+    if not rows:
+        return None
+    report_dir.mkdir(parents=True, exist_ok=True)
+    lines = ["# SR over training seeds (mean ± standard deviation; per seed in brackets)", "",
+             "| run | SR all | SR seen | SR novel | per seed (all) | ended by a collision (per seed) |",
+             "|---|---|---|---|---|---|"]
+
+    def cell(stat):
+        if stat["mean"] is None:
+            return "–"
+        return f"{stat['mean']:.2f}" + (f" ± {stat['sd']:.2f}" if stat["sd"] is not None else "")
+
+    for r in rows:
+        per = " / ".join(f"{e['all']:.2f} (seed {e['seed']})" for e in r["seeds"])
+        coll = " / ".join(f"{e['collision_ended']}/{e['n']}" for e in r["seeds"])
+        lines.append(f"| {r['run']} | {cell(r['all'])} | {cell(r['seen'])} | {cell(r['novel'])} | {per} | {coll} |")
+    path = report_dir / "seeds.md"
+    for target, text in ((path, "\n".join(lines) + "\n"), (report_dir / "seeds.json", json.dumps(rows, indent=1) + "\n")):
+        tmp = target.with_name(target.name + ".tmp")
+        tmp.write_text(text)
+        tmp.replace(target)
+    return path
 
 
 def _say(msg: str) -> None:
@@ -94,13 +174,15 @@ def _mark(out: Path, state: dict, stage: str) -> None:
 
 def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] = RUNS, workers: int = 2,
               progress: bool = True, skip_cost: bool = False, threads: int | None = None,
-              recipe: str | None = None) -> dict:
+              recipe: str | None = None, seeds=None) -> dict:
     """Run (or continue) the reproduction in ``out``; returns the report's paths.
 
     Each run is trained and then evaluated before the next one starts, so an interrupted
     reproduction already holds complete rows. ``threads`` overrides the preset's torch threads
     (speed only, never the numbers: a resumed reproduction may change it). ``recipe`` is the policy
     recipe of every run that names none (default: :data:`~stereonav.configs.recipes.DEFAULT_RECIPE`).
+    ``seeds``: also train and evaluate the :data:`SEEDED_METHODS` runs with these training seeds
+    (:func:`with_seeds`); ``report/seeds.md`` gives their mean ± spread.
     """
     from stereonav.configs.recipes import DEFAULT_RECIPE, apply_recipe, get_recipe
 
@@ -114,6 +196,8 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] = RUNS, workers
     from stereonav.train.run import train_method
 
     preset = get_preset(preset_name)
+    if seeds:
+        runs = with_seeds(runs, seeds, preset.train.seed)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     state = _state(out)
@@ -159,6 +243,8 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] = RUNS, workers
         if r.trained and step(f"train:{r.name}"):
             run_dir = out / "train" / r.name
             run_preset = apply_recipe(preset, r.method, r.recipe or recipe)
+            if r.seed is not None:
+                run_preset = run_preset.replace(train={"seed": r.seed})
             train_method(method=r.method, data=data, out=run_dir, preset=run_preset, modular=r.modular, grid_n=r.grid_n,
                          resume=(run_dir / "config.json").exists())
             _mark(out, state, f"train:{r.name}")
@@ -213,9 +299,25 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] = RUNS, workers
     cost = json.loads(cost_path.read_text()) if cost_path.exists() else None
     paths = write_report(records, out / "report", cost_table=_cost_table(cost), ablations=ablations,
                          title=f"stereonav reproduction, preset {preset_name}")
+    seeded = tuple(runs) + tuple(c for c in with_seeds(RUNS, _seeds_on_disk(out), preset.train.seed) if c not in runs)
+    seeds_path = write_seed_table(seed_table(out, seeded, preset.train.seed, finished), out / "report")
+    if seeds_path is not None:
+        paths["seeds"] = seeds_path
     _mark(out, state, "report")
     _say(f"report: {paths['report']}")
     return {k: str(v) for k, v in paths.items() if not isinstance(v, dict)}
+
+
+def _seeds_on_disk(out: Path) -> list[int]:
+    """The extra seeds whose runs exist under ``out/eval`` (``RUN-seedS``): other processes' included."""
+    import re
+
+    found = set()
+    for p in (out / "eval").glob("*-seed*"):
+        m = re.fullmatch(r".+-seed(\d+)", p.name)
+        if m:
+            found.add(int(m.group(1)))
+    return sorted(found)
 
 
 COST_VARIANTS = ("fp32", "opt_bf16")
