@@ -65,6 +65,7 @@ def test_eval_with_an_empty_checkpoint_is_rc_2(tmp_path, capsys):
     (["--episodes-per-scene", "0"], "--episodes-per-scene must be at least 1, got 0"),
     (["--episodes-per-scene", "-1"], "--episodes-per-scene must be at least 1, got -1"),
     (["--episodes-per-scene", "2", "--workers", "0"], "--workers must be at least 1, got 0"),
+    (["--episodes-per-scene", "1", "--dart-noise", "-1", "0.1"], "dart_noise must be two finite σ ≥ 0"),
 ])
 def test_collect_counts_below_one_are_rc_2_and_write_nothing(tmp_path, capsys, flags, message):
     out = tmp_path / "demos"

@@ -68,18 +68,22 @@ def run(args: argparse.Namespace) -> int:
 
     scenes = resolve_scenes(args.scenes, allow_novel=args.allow_novel)
     inherited = _dataset_settings(args)
-    config = CollectConfig(
-        scenes=tuple(scenes),
-        episodes_per_scene=args.episodes_per_scene,
-        resolution=(int(args.resolution[0]), int(args.resolution[1])),
-        seed=args.seed,
-        max_steps=args.max_steps,
-        control_period=args.control_period,
-        expert_controller=args.expert_controller,
-        dagger_checkpoint=args.dagger,
-        dagger_round=args.dagger_round,
-        **inherited,
-    )
+    try:
+        config = CollectConfig(
+            scenes=tuple(scenes),
+            episodes_per_scene=args.episodes_per_scene,
+            resolution=(int(args.resolution[0]), int(args.resolution[1])),
+            seed=args.seed,
+            max_steps=args.max_steps,
+            control_period=args.control_period,
+            expert_controller=args.expert_controller,
+            dagger_checkpoint=args.dagger,
+            dagger_round=args.dagger_round,
+            **inherited,
+        )
+    except ValueError as exc:  # a bad value (e.g. a negative --dart-noise): one line, nothing written
+        print(f"stereonav collect: error: {exc}", file=sys.stderr)
+        return 2
     result = collect(args.out, config, workers=args.workers, resume=args.resume or args.dagger is not None,
                      progress=not args.no_progress)
     summary = result.to_dict()
