@@ -221,3 +221,23 @@ def test_init_from_copies_matching_weights_and_names_the_rest(tmp_path):
         init_weights(build_model("sgbm"), path, "sgbm")
     with pytest.raises(CheckpointError, match="no parameter"):
         init_weights(new, path, "gt-grid", ["perception"])
+
+
+def test_odometry_noise_reaches_the_guide_and_is_refused_where_nothing_maps(tmp_path):
+    from stereonav.errors import StereoNavError
+    from stereonav.evaluation.agents import make_agent
+    from stereonav.policy.checkpoint import save_checkpoint
+    from stereonav.policy.factory import build_model
+
+    guided = build_model("gt-grid", policy_grid=16, guidance="waypoint")
+    path = save_checkpoint(tmp_path / "guided.pt", guided, guided.config, "gt-grid")
+    agent = make_agent("gt-grid", path, odometry_noise=(0.05, 0.02))
+    assert agent._guide.odometry.noise == (0.05, 0.02)
+    assert make_agent("gt-grid", path)._guide.odometry.noise == (0.0, 0.0)
+    assert make_agent("planner", odometry_noise=(0.05, 0.02)).odometry.noise == (0.05, 0.02)
+    plain = build_model("gt-grid", policy_grid=16)
+    plain_path = save_checkpoint(tmp_path / "plain.pt", plain, plain.config, "gt-grid")
+    with pytest.raises(StereoNavError, match="not waypoint-guided"):
+        make_agent("gt-grid", plain_path, odometry_noise=(0.05, 0.02))
+    with pytest.raises(StereoNavError, match=">= 0"):
+        make_agent("planner", odometry_noise=(-0.1, 0.0))

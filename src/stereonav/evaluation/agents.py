@@ -23,17 +23,29 @@ def shipped_checkpoint(method: str = "snn") -> Path:
 
 
 def make_agent(method: str, checkpoint: str | Path | None = None, resolution: tuple[int, int] | None = None,
-               perception: str | None = None) -> Agent:
-    """``perception`` (``gt`` | ``sgbm`` | ``snn``, default ``gt``) picks the planner's voxels; other methods take none."""
+               perception: str | None = None, odometry_noise: tuple[float, float] | None = None) -> Agent:
+    """``perception`` (``gt`` | ``sgbm`` | ``snn``, default ``gt``) picks the planner's voxels; other methods take none.
+
+    ``odometry_noise = (σ_t, σ_r)``: drift of the wheel odometry that the planner and the
+    waypoint-guided policies map with (:class:`~stereonav.navigation.planner_agent.WheelOdometry`);
+    refused for an agent that uses none.
+    """
+    from stereonav.errors import StereoNavError
+
+    if odometry_noise is not None and (len(odometry_noise) != 2 or min(odometry_noise) < 0):
+        raise StereoNavError(f"--odometry-noise takes two standard deviations >= 0, got {list(odometry_noise)}")
     if method == "planner":
-        from stereonav.navigation.planner_agent import make_planner_agent
+        from stereonav.navigation.planner_agent import PERCEPTION_DEFAULTS, PlannerConfig, make_planner_agent
 
-        return make_planner_agent(perception or "gt", checkpoint, resolution)
+        config = None
+        if odometry_noise is not None:
+            config = PlannerConfig(**PERCEPTION_DEFAULTS[perception or "gt"], odometry_noise=tuple(odometry_noise))
+        return make_planner_agent(perception or "gt", checkpoint, resolution, config=config)
     if perception is not None:
-        from stereonav.errors import StereoNavError
-
         raise StereoNavError(f"--perception is for the planner only; {method!r} perceives as it was trained")
     if method == "expert":
+        if odometry_noise is not None:
+            raise StereoNavError("the expert reads the true pose: --odometry-noise is for the planner and guided policies")
         from stereonav.expert import ExpertAgent
 
         return ExpertAgent()
@@ -44,7 +56,10 @@ def make_agent(method: str, checkpoint: str | Path | None = None, resolution: tu
     if not path.is_file():
         raise CheckpointError(f"checkpoint not found: {path}")
     model, _config, _extra = load_checkpoint(path, expected_method=method)
-    agent = LearnedAgent(model, model.config.camera, model.config.grid)
+    if odometry_noise is not None and getattr(model.config, "guidance", "none") != "waypoint":
+        raise StereoNavError(f"{path} is not waypoint-guided and maps nothing with odometry: --odometry-noise "
+                             "is for the planner and guided policies")
+    agent = LearnedAgent(model, model.config.camera, model.config.grid, odometry_noise=odometry_noise)
     # what the evaluation loop must render for it (the gt-grid upper bound reads ground-truth voxels)
     agent.needs = (VOXELS,) if agent.needs_voxels else ()
     agent.resolution = model.config.camera.resolution

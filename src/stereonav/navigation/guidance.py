@@ -117,8 +117,10 @@ class PathGuide(PlannerAgent):
 
 
 def make_path_guide(perception: Callable[[dict], np.ndarray] | None, source: str, camera=None,
-                    grid=None) -> PathGuide:
+                    grid=None, odometry_noise: tuple[float, float] | None = None) -> PathGuide:
     """A :class:`PathGuide` with the planner's settings for voxels from ``source`` (gt, sgbm, snn).
 
-    ``perception`` None: the caller passes each step's voxels to :meth:`PathGuide.waypoint`."""
-    return PathGuide(perception, camera, grid, PlannerConfig(**PERCEPTION_DEFAULTS[source]))
+    ``perception`` None: the caller passes each step's voxels to :meth:`PathGuide.waypoint`.
+    ``odometry_noise``: ``PlannerConfig.odometry_noise`` (None: exact odometry)."""
+    extra = {} if odometry_noise is None else {"odometry_noise": tuple(odometry_noise)}
+    return PathGuide(perception, camera, grid, PlannerConfig(**PERCEPTION_DEFAULTS[source], **extra))

@@ -32,7 +32,7 @@ GUIDE_THRESHOLD = 0.5
 """Occupancy probability above which a predicted voxel goes into the guide's map."""
 
 
-def _make_guide(method: str, cfg, camera: CameraSpec, grid: GridSpec):
+def _make_guide(method: str, cfg, camera: CameraSpec, grid: GridSpec, odometry_noise=None):
     from stereonav.navigation.guidance import make_path_guide
 
     if method not in GUIDED_METHODS:
@@ -41,7 +41,7 @@ def _make_guide(method: str, cfg, camera: CameraSpec, grid: GridSpec):
     if method == "snn" and cfg.policy_grid != grid.n:
         raise ValueError(f"waypoint guidance maps SNN's {grid.n}³ voxels; this model's policy reads "
                          f"{cfg.policy_grid}³ (use policy_grid={grid.n})")
-    return make_path_guide(None, GUIDED_METHODS[method], camera, grid)
+    return make_path_guide(None, GUIDED_METHODS[method], camera, grid, odometry_noise=odometry_noise)
 
 
 def cpu_has_amx_bf16() -> bool:
@@ -56,7 +56,7 @@ class LearnedAgent:
 
     def __init__(self, model: torch.nn.Module, camera: CameraSpec, grid: GridSpec,
                  robot: RobotSpec | None = None, bf16: bool | None = None, optimize: bool = True,
-                 compile: bool = False):
+                 compile: bool = False, odometry_noise: tuple[float, float] | None = None):
         cfg = model.config
         if cfg.camera.resolution != camera.resolution:
             raise ValueError(
@@ -82,7 +82,7 @@ class LearnedAgent:
         self.guidance = getattr(cfg, "guidance", "none")
         self._guide = None
         if self.guidance == "waypoint":
-            self._guide = _make_guide(self.method, cfg, camera, grid)
+            self._guide = _make_guide(self.method, cfg, camera, grid, odometry_noise)
         if bf16 is None:
             bf16 = self.method in _BF16_METHODS and cpu_has_amx_bf16()
         self.bf16 = bool(bf16)
