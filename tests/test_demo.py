@@ -95,3 +95,16 @@ def test_demo_prints_at_once_and_marks_each_episode(tmp_path):
     assert rec["outcome"] in ends[0]
     delays = _gif_delays_ms(out / "demo.gif")
     assert delays[-1] == 2000 and all(d >= 200 for d in delays[:-1]), delays
+
+
+def test_demo_with_the_ground_truth_grid_policy(tmp_path, capsys):
+    from stereonav.cli.main import main
+
+    out = tmp_path / "demo_gt"
+    assert main(["demo", "--method", "gt-grid", "--out", str(out), "--scenes", "apartment_5", "--max-steps", "6",
+                 "--frame-stride", "3"]) == 0
+    printed = capsys.readouterr().out
+    assert "loading the shipped ground-truth-grid policy" in printed
+    rec = json.loads((out / "episodes.jsonl").read_text().splitlines()[0])
+    assert rec["method"] == "gt-grid" and rec["steps"] >= 1
+    assert len(_gif_delays_ms(out / "demo.gif")) >= 2

@@ -41,3 +41,22 @@ def test_shipped_checkpoint_is_refused_as_another_model():
         load_checkpoint(shipped_checkpoint("snn"), expected_grid=16)
     with pytest.raises(CheckpointError, match="no checkpoint ships"):
         shipped_checkpoint("resnet")
+
+
+def test_shipped_ground_truth_grid_policy_is_the_guided_recipe_and_drives_round_a_wall():
+    """The shipped gt-grid policy (docs/policy.md, `ours`): it loads, reads a waypoint, and on a
+    goal 4 m ahead behind a wall open to the left it turns left (towards the guide's path)."""
+    path = shipped_checkpoint("gt-grid")
+    assert path.stat().st_size <= 5e6
+    model, config, _ = load_checkpoint(path, expected_method="gt-grid")
+    assert (config.guidance, config.head, config.norm) == ("waypoint", "classification", "layer")
+    agent = make_agent("gt-grid")
+    vox = np.zeros((64, 64, 64), np.uint8)
+    vox[:40, 1:8, 15:17] = 1  # a wall 1.5 m ahead from the right edge to 0.8 m left of the camera axis
+    agent.reset({"pose": np.zeros(3)})
+    pose, turned = np.zeros(3), 0.0
+    for _ in range(3):
+        a = agent.act({K.VOXELS: vox, K.GOAL: np.array([4.0, 1.0, 0.0], np.float32)}, {"pose": pose})
+        assert a.shape == (2,) and np.all(np.isfinite(a))
+        turned += float(a[1])
+    assert turned > 0.3  # ω > 0: left, round the open end

@@ -1,6 +1,7 @@
-"""``stereonav demo``: the SNN shipped in the package drives a few novel-scene episodes.
+"""``stereonav demo``: a model shipped in the package drives a few novel-scene episodes.
 
-Needs no data and no flags. Prints SR / SPL / NE, and writes a top-down trajectory plot per scene
+Needs no data and no flags: the shipped SNN from the stereo pair (the paper's method), or with
+``--method gt-grid`` the shipped ground-truth-grid policy of the default recipe (waypoint-guided). Prints SR / SPL / NE, and writes a top-down trajectory plot per scene
 (success green, failure red, light → dark along time) and an animation of the left image, the
 predicted voxels (seen from above) and the map.
 """
@@ -18,7 +19,10 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=Path("stereonav_demo"), help="output directory")
     p.add_argument("--scenes", nargs="+", default=list(DEFAULT_SCENES), help="scenes to drive in (novel by default)")
     p.add_argument("--episodes-per-scene", type=int, default=1, help="fixed episodes per scene")
-    p.add_argument("--checkpoint", default=None, help="an SNN checkpoint (default: the one shipped in the package)")
+    p.add_argument("--method", choices=("snn", "gt-grid"), default="snn",
+                   help="snn: StereoVoxelNet from the stereo pair; gt-grid: the policy on ground-truth voxels "
+                        "(the upper bound, simulation only)")
+    p.add_argument("--checkpoint", default=None, help="a checkpoint of --method (default: the one shipped in the package)")
     p.add_argument("--no-animation", action="store_true", help="skip the GIF (faster)")
     p.add_argument("--frame-stride", type=int, default=3, help="animate every k-th control step")
     p.add_argument("--max-steps", type=int, default=300, help="step limit per demo episode")
@@ -136,7 +140,8 @@ def _compose(left, vox, mp, caption: str):
 def run(args: argparse.Namespace) -> int:
     n_episodes = len(args.scenes) * args.episodes_per_scene
     # first, before the slow imports and the model: what is happening and how much of it
-    print(f"stereonav demo: loading the {'shipped SNN' if args.checkpoint is None else args.checkpoint} and "
+    what = {"snn": "SNN", "gt-grid": "ground-truth-grid policy"}[args.method]
+    print(f"stereonav demo: loading the {'shipped ' + what if args.checkpoint is None else args.checkpoint} and "
           f"{len(args.scenes)} scene{'s' * (len(args.scenes) != 1)}; {n_episodes} episode{'s' * (n_episodes != 1)} ({', '.join(args.scenes)} × {args.episodes_per_scene}, "
           f"at most {args.max_steps} steps each) -> {args.out}/", flush=True)
     import json
@@ -154,7 +159,8 @@ def run(args: argparse.Namespace) -> int:
     from stereonav.sim.scenes import get_scene
     from stereonav.sim.world import World
 
-    agent = make_agent("snn", args.checkpoint)
+    agent = make_agent(args.method, args.checkpoint)
+    gt = args.method == "gt-grid"
     camera = agent.camera
     period = float(getattr(agent.robot, "control_period", 0.2))
     args.out.mkdir(parents=True, exist_ok=True)
@@ -162,15 +168,19 @@ def run(args: argparse.Namespace) -> int:
     frames, durations, records = [], [], []
     try:
         for scene in args.scenes:
-            env = PointNavEnv(scene=scene, resolution=camera.resolution, world=world, max_steps=args.max_steps)
+            env = PointNavEnv(scene=scene, resolution=camera.resolution, world=world, max_steps=args.max_steps,
+                              with_voxels=gt)
             for ep in episodes_for_scene(scene, args.episodes_per_scene, world=world):
                 last: dict = {}
 
                 def frame(step, obs, traj, caption, end=None, env=env, ep=ep):
-                    with torch.inference_mode():
-                        prob = agent.model.predict_voxels(agent.batch(obs), only_finest=True)
-                        prob = prob[max(prob)] if isinstance(prob, dict) else prob
-                    vox = _voxel_top_view(prob[0].float().numpy(), camera.height, camera.hfov_deg)
+                    if gt:
+                        prob = np.asarray(obs[K.VOXELS], np.float32)
+                    else:
+                        with torch.inference_mode():
+                            levels = agent.model.predict_voxels(agent.batch(obs), only_finest=True)
+                        prob = levels[max(levels)][0].float().numpy()
+                    vox = _voxel_top_view(prob, camera.height, camera.hfov_deg)
                     mp = _map_view(env.occupancy_map, traj, ep.goal, 2 * camera.height, end=end)
                     return _compose(obs[K.LEFT], vox, mp, caption)
 
@@ -179,13 +189,13 @@ def run(args: argparse.Namespace) -> int:
                     if args.no_animation or step % args.frame_stride:
                         return
                     caption = (f"{scene} ep {ep.episode_id}  step {step}  d={info['distance_to_goal']:.2f} m"
-                               "   left | predicted voxels (top) | map")
+                               f"   left | {'ground-truth' if gt else 'predicted'} voxels (top) | map")
                     frames.append(frame(step, obs, traj, caption))
                     durations.append(period * args.frame_stride)
 
                 rec = run_episode(env, agent, ep, on_step=capture)
                 outcome = episode_outcome(rec, args.max_steps)
-                rec.update(method="snn", split=get_scene(scene).split, outcome=outcome)
+                rec.update(method=args.method, split=get_scene(scene).split, outcome=outcome)
                 records.append(rec)
                 if not args.no_animation and last:  # the end, held, with why it ended
                     caption = f"{scene} ep {ep.episode_id}  END: {outcome}  NE {rec['navigation_error']:.2f} m"
@@ -194,7 +204,8 @@ def run(args: argparse.Namespace) -> int:
                     durations.append(END_HOLD_SECONDS)
                 print(f"{scene} episode {ep.episode_id}: {outcome}, SPL {rec['spl']:.2f}, "
                       f"NE {rec['navigation_error']:.2f} m", flush=True)
-            plot_scene_trajectories(scene, get_scene(scene).split, {"snn": [r for r in records if r["scene"] == scene]},
+            plot_scene_trajectories(scene, get_scene(scene).split,
+                                    {args.method: [r for r in records if r["scene"] == scene]},
                                     args.out / f"trajectories_{scene}.png", occupancy_map=env.occupancy_map)
     finally:
         world.close()

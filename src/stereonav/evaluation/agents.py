@@ -10,15 +10,19 @@ from stereonav.constants import VOXELS
 from stereonav.errors import CheckpointError
 
 SHIPPED_SNN = "snn_cpu.pt"
+SHIPPED = {"snn": SHIPPED_SNN, "gt-grid": "gt_grid_cpu.pt"}
+"""The checkpoints inside the package: SNN (the paper's method) and the ground-truth-grid policy
+of the default recipe (docs/policy.md), which needs ground-truth voxels, so simulation only."""
 
 
 def shipped_checkpoint(method: str = "snn") -> Path:
-    """The checkpoint inside the package (only SNN ships one)."""
-    if method != "snn":
-        raise CheckpointError(f"no checkpoint ships for method {method!r}: pass --checkpoint PATH")
-    path = Path(str(resources.files("stereonav") / "assets" / "checkpoints" / SHIPPED_SNN))
+    """The checkpoint inside the package for ``method`` (:data:`SHIPPED`)."""
+    if method not in SHIPPED:
+        raise CheckpointError(f"no checkpoint ships for method {method!r} (only {', '.join(SHIPPED)}): "
+                              "pass --checkpoint PATH")
+    path = Path(str(resources.files("stereonav") / "assets" / "checkpoints" / SHIPPED[method]))
     if not path.is_file():
-        raise CheckpointError(f"the shipped SNN checkpoint is missing ({path}); pass --checkpoint PATH")
+        raise CheckpointError(f"the shipped {method} checkpoint is missing ({path}); pass --checkpoint PATH")
     return path
 
 
