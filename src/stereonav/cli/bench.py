@@ -8,7 +8,7 @@ import json
 import platform
 import sys
 
-SUITES = ("sim", "env", "dataset", "models", "train")
+SUITES = ("sim", "env", "dataset", "models", "train", "runtimes")
 DEFAULT_SUITES = ("sim", "env", "dataset")  # the quick ones; models and train take minutes
 
 

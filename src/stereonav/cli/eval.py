@@ -35,6 +35,9 @@ def configure(p: argparse.ArgumentParser) -> None:
                    help="end: a collision ends the episode as a failure (the default; docs/conventions.md); continue: the "
                         "colliding step is refused and counted, the episode goes on (the robot may turn away)")
     p.add_argument("--max-steps", type=int, default=500, help="step limit of an episode")
+    p.add_argument("--runtime", choices=("torch", "onnx"), default="torch",
+                   help="how a learned agent's network runs: torch, or ONNX Runtime on an export directory "
+                        "(`stereonav export`; a .pt checkpoint is exported first); needs pip install -e .[onnx]")
     p.add_argument("--odometry-noise", nargs=2, type=float, default=None, metavar=("SIGMA_T", "SIGMA_R"),
                    help="wheel-odometry drift for the agents that map with odometry (planner, waypoint-guided "
                         "policies): σ_t metres per metre driven, σ_r radians per radian turned (default: exact)")
@@ -62,7 +65,8 @@ def run(args: argparse.Namespace) -> int:
         scenes = resolve_scenes(args.scenes)
     agent = make_agent(args.method, args.checkpoint, tuple(args.resolution) if args.resolution else None,
                        perception=args.perception,
-                       odometry_noise=tuple(args.odometry_noise) if args.odometry_noise else None)
+                       odometry_noise=tuple(args.odometry_noise) if args.odometry_noise else None,
+                       runtime=args.runtime)
     resolution = tuple(args.resolution) if args.resolution else tuple(getattr(agent, "resolution", (336, 188)))
     row = args.method
     if args.method == "planner":
@@ -85,6 +89,7 @@ def run(args: argparse.Namespace) -> int:
     summary["max_steps"] = args.max_steps
     summary["episode_set"] = args.episode_set
     summary["odometry_noise"] = list(args.odometry_noise) if args.odometry_noise else None
+    summary["runtime"] = args.runtime
     (args.out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     if args.json:
         json.dump(summary, sys.stdout)

@@ -18,6 +18,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "eval": ("eval", "evaluate a method on the fixed episodes of some scenes"),
     "reproduce": ("reproduce", "collect → train every method → eval → report"),
     "bench": ("bench", "run the performance benchmarks"),
+    "export": ("export", "export a trained agent's network to ONNX (checked against PyTorch on rendered frames)"),
     "demo": ("demo", "the shipped SNN drives a few novel-scene episodes"),
 }
 

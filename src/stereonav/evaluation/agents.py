@@ -26,13 +26,21 @@ def shipped_checkpoint(method: str = "snn") -> Path:
     return path
 
 
+RUNTIMES = ("torch", "onnx")
+"""How a learned agent's network runs: PyTorch (optimised, bf16 where faster) or ONNX Runtime (fp32)."""
+
+
 def make_agent(method: str, checkpoint: str | Path | None = None, resolution: tuple[int, int] | None = None,
-               perception: str | None = None, odometry_noise: tuple[float, float] | None = None) -> Agent:
+               perception: str | None = None, odometry_noise: tuple[float, float] | None = None,
+               runtime: str = "torch") -> Agent:
     """``perception`` (``gt`` | ``sgbm`` | ``snn``, default ``gt``) picks the planner's voxels; other methods take none.
 
     ``odometry_noise = (σ_t, σ_r)``: drift of the wheel odometry that the planner and the
     waypoint-guided policies map with (:class:`~stereonav.navigation.planner_agent.WheelOdometry`);
     refused for an agent that uses none.
+
+    ``runtime="onnx"``: ``checkpoint`` is an export directory (``stereonav export``), or a
+    checkpoint that is exported first into a temporary directory (:mod:`stereonav.policy.export`).
     """
     from stereonav.errors import StereoNavError
 
@@ -56,7 +64,13 @@ def make_agent(method: str, checkpoint: str | Path | None = None, resolution: tu
     from stereonav.policy.agent import LearnedAgent
     from stereonav.policy.checkpoint import load_checkpoint
 
+    if runtime not in RUNTIMES:
+        raise StereoNavError(f"unknown runtime {runtime!r}; choose one of {', '.join(RUNTIMES)}")
     path = Path(checkpoint) if checkpoint else shipped_checkpoint(method)
+    if runtime == "onnx":
+        return _onnx_agent(method, path, odometry_noise)
+    if path.is_dir():
+        raise CheckpointError(f"{path} is a directory: an ONNX export runs with --runtime onnx; torch needs a .pt")
     if not path.is_file():
         raise CheckpointError(f"checkpoint not found: {path}")
     model, _config, _extra = load_checkpoint(path, expected_method=method)
@@ -65,6 +79,44 @@ def make_agent(method: str, checkpoint: str | Path | None = None, resolution: tu
                              "is for the planner and guided policies")
     agent = LearnedAgent(model, model.config.camera, model.config.grid, odometry_noise=odometry_noise)
     # what the evaluation loop must render for it (the gt-grid upper bound reads ground-truth voxels)
+    agent.needs = (VOXELS,) if agent.needs_voxels else ()
+    agent.resolution = model.config.camera.resolution
+    return agent
+
+
+def _onnx_agent(method: str, path: Path, odometry_noise) -> Agent:
+    import tempfile
+
+    from stereonav.policy.agent import LearnedAgent
+    from stereonav.policy.checkpoint import load_checkpoint
+    from stereonav.errors import StereoNavError
+    from stereonav.policy.export import OnnxModel
+
+    if path.is_dir():
+        model = OnnxModel(path)
+    elif path.is_file():
+        load_checkpoint(path, expected_method=method)  # a clear error for a wrong checkpoint, before tracing
+        # Traced in a child process: tracing after MuJoCo's EGL rendering in the same process
+        # crashes (stereonav.policy.export), and the caller may have rendered already.
+        import subprocess
+        import sys
+
+        out = Path(tempfile.mkdtemp(prefix="stereonav-onnx-")) / "export"
+        proc = subprocess.run([sys.executable, "-m", "stereonav.cli.main", "export", "--method", method,
+                               "--checkpoint", str(path), "--out", str(out), "--parity-frames", "0"],
+                              capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise StereoNavError(f"exporting {path} to ONNX failed: {proc.stderr.strip().splitlines()[-1:]}")
+        model = OnnxModel(out)
+    else:
+        raise CheckpointError(f"checkpoint not found: {path}")
+    if model.method != method:
+        raise CheckpointError(f"{path} is an export of {model.method!r}, expected {method!r}")
+    if odometry_noise is not None and getattr(model.config, "guidance", "none") != "waypoint":
+        raise StereoNavError(f"{path} is not waypoint-guided and maps nothing with odometry: --odometry-noise "
+                             "is for the planner and guided policies")
+    agent = LearnedAgent(model, model.config.camera, model.config.grid, optimize=False, bf16=False,
+                         odometry_noise=odometry_noise)
     agent.needs = (VOXELS,) if agent.needs_voxels else ()
     agent.resolution = model.config.camera.resolution
     return agent
