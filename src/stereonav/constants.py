@@ -25,3 +25,5 @@ METHODS = ("snn", "gt-grid", "resnet", "mono-depth", "stereo-depth", "sgbm", "ex
 # ``planner`` is the classical reference (no learning) on one of these voxel sources; its results
 # are recorded and reported as ``planner-<source>`` (stereonav.navigation.planner_agent).
 PLANNER_PERCEPTIONS = ("gt", "sgbm", "snn")
+# What a policy reads besides the goal: nothing (the paper) or a path waypoint (stereonav.navigation.guidance).
+GUIDANCES = ("none", "waypoint")

@@ -53,7 +53,7 @@ class GridDataset(Dataset):
         self.grid = GridSpec.from_dict(self.meta["grid"])
         if memory not in MEMORIES:
             raise ValueError(f"memory must be one of {', '.join(MEMORIES)}, got {memory!r}")
-        from stereonav.navigation.guidance import GUIDANCES
+        from stereonav.constants import GUIDANCES
 
         if guidance not in GUIDANCES:
             raise ValueError(f"guidance must be one of {', '.join(GUIDANCES)}, got {guidance!r}")

@@ -91,8 +91,8 @@ class DemoDataset(Dataset):
 
             self._waypoint = torch.from_numpy(np.concatenate(load_expert_waypoints(self.root, episodes, self.meta)))
             self.keys = self.keys + (K.WAYPOINT,)
-        elif guidance != "none":
-            raise ValueError(f"guidance must be 'none' or 'waypoint', got {guidance!r}")
+        elif guidance not in K.GUIDANCES:
+            raise ValueError(f"guidance must be one of {', '.join(K.GUIDANCES)}, got {guidance!r}")
 
     def __len__(self) -> int:
         return int(self._ends[-1])

@@ -27,15 +27,14 @@ from typing import Any, Callable
 
 import numpy as np
 
-from stereonav.constants import GOAL
+from stereonav.constants import GOAL, GUIDANCES
 from stereonav.geometry.frames import goal_in_robot_frame
 from stereonav.navigation import planner as P
 from stereonav.navigation.geodesic import inflate, line_of_sight
 from stereonav.navigation.occupancy import OccupancyMap
 from stereonav.navigation.planner_agent import PERCEPTION_DEFAULTS, PlannerAgent, PlannerConfig
 
-GUIDANCES = ("none", "waypoint")
-"""What besides the goal the policy reads: nothing (the paper), or a path waypoint (this module)."""
+__all__ = ["GUIDANCES", "PathGuide", "expert_waypoints", "make_path_guide"]
 
 
 def expert_waypoints(occupancy_map: OccupancyMap, start, goal_xy, poses, expert_config=None) -> np.ndarray:

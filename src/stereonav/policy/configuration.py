@@ -75,7 +75,7 @@ class PolicyConfig:
             raise ValueError(f"unknown policy normalisation {self.norm!r}; choose one of {', '.join(NORMS)}")
         if self.memory not in MEMORIES:
             raise ValueError(f"unknown memory {self.memory!r}; choose one of {', '.join(MEMORIES)}")
-        from stereonav.navigation.guidance import GUIDANCES
+        from stereonav.constants import GUIDANCES
 
         if self.guidance not in GUIDANCES:
             raise ValueError(f"unknown guidance {self.guidance!r}; choose one of {', '.join(GUIDANCES)}")
