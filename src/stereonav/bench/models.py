@@ -20,7 +20,7 @@ from typing import Callable
 
 import torch
 
-from stereonav.constants import ACTION, DEPTH, GOAL, LEFT, RIGHT, VOXELS
+from stereonav.constants import ACTION, DEPTH, GOAL, LEFT, RIGHT, VOXELS, WAYPOINT
 from stereonav.geometry.camera import CameraSpec
 
 METHODS = ("resnet", "mono-depth", "stereo-depth", "snn", "sgbm", "gt-grid")
@@ -42,6 +42,7 @@ def _batch(camera: CameraSpec, b: int = 1, n: int = 64) -> dict:
         VOXELS: (torch.rand(b, n, n, n, generator=g) < 0.03).to(torch.uint8),
         GOAL: torch.randn(b, 3, generator=g),
         ACTION: torch.randn(b, 2, generator=g),
+        WAYPOINT: torch.randn(b, 3, generator=g),  # read only by waypoint-guided models
     }
 
 
