@@ -27,11 +27,15 @@ def test_shipped_snn_loads_with_weights_only_and_acts():
         K.RIGHT: rng.integers(0, 255, (188, 336, 3), dtype=np.uint8),
         K.GOAL: np.array([3.0, 1.0, 0.0], np.float32),
     }
-    a = agent.act(obs, {})
+    info = {"pose": np.zeros(3)}  # the shipped SNN is waypoint-guided: it maps with wheel odometry
+    agent.reset(info)
+    a = agent.act(obs, info)
     assert a.shape == (2,) and np.all(np.isfinite(a))
     assert 0.0 <= a[0] <= 0.5 and -1.0 <= a[1] <= 1.0
     with pytest.raises(ValueError, match="shape"):
-        agent.act({**obs, K.LEFT: obs[K.LEFT][:100]}, {})
+        agent.act({**obs, K.LEFT: obs[K.LEFT][:100]}, info)
+    with pytest.raises(KeyError, match="pose"):
+        agent.act(obs, {})
 
 
 def test_shipped_checkpoint_is_refused_as_another_model():
