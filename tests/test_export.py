@@ -108,13 +108,10 @@ def test_export_refuses_what_it_cannot_do(tmp_path):
 def test_runtime_benchmark_times_every_runtime_against_eager():
     from stereonav.bench.runtimes import RUNTIMES, format_table, time_runtimes
 
-    torch.manual_seed(0)
-    model = build_model("gt-grid", policy_grid=4).eval()
-    batch = {K.VOXELS: torch.zeros(1, 64, 64, 64, dtype=torch.uint8), K.GOAL: torch.tensor([[2.0, 1.0, 0.0]])}
-    lat = time_runtimes(model, "gt-grid", batch, rounds=2, calls=1)
+    lat = time_runtimes({"method": "gt-grid", "width": 96, "height": 54, "policy_grid": 4}, rounds=1, calls=2)
     assert set(lat) == set(RUNTIMES)
     assert lat["eager_fp32"]["ratio_to_eager_fp32"] == 1.0
-    assert all(lat[r]["hz"] > 0 and lat[r]["rounds"] == 2 for r in RUNTIMES)
+    assert all(lat[r]["hz"] > 0 and lat[r]["rounds"] == 1 for r in RUNTIMES)
     table = format_table({"threads": 2, "load_average_start": 1.0, "load_average_end": 1.0,
-                          "rows": [{"model": "m", "resolution": "336x188", "latency": lat}]})
+                          "rows": [{"model": "m", "resolution": "96x54", "latency": lat}]})
     assert "×1.00" in table and table.count("|") > 8

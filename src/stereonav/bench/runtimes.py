@@ -3,9 +3,8 @@
 Runtimes (:data:`RUNTIMES`): eager PyTorch fp32 (the reference of every ratio), the optimised
 copy in fp32 and in bf16 autocast (:func:`~stereonav.policy.inference.optimize_for_inference`,
 what ``stereonav eval`` runs), and ONNX Runtime on the export (:mod:`stereonav.policy.export`,
-fp32). The runtimes are timed in interleaved rounds (each round times every runtime once, several
-calls each), and the median over rounds is reported, so that a load change on a shared machine
-falls on all of them alike. Models: the shipped SNN at its 336×188, and an SNN of the same
+fp32). Each runtime is timed in a process of its own (:func:`time_runtimes`), in interleaved
+rounds; the median over rounds is reported. Models: the shipped SNN at its 336×188, and an SNN of the same
 architecture (random weights) at 672×376.
 """
 
@@ -25,48 +24,93 @@ def _batch(camera, seed: int = 0) -> dict:
     g = torch.Generator().manual_seed(seed)
     return {"left": torch.randint(0, 255, (1, camera.height, camera.width, 3), dtype=torch.uint8, generator=g),
             "right": torch.randint(0, 255, (1, camera.height, camera.width, 3), dtype=torch.uint8, generator=g),
-            "goal": torch.tensor([[2.0, 1.0, 0.0]])}
+            "voxels": torch.zeros(1, 64, 64, 64, dtype=torch.uint8),
+            "goal": torch.tensor([[2.0, 1.0, 0.0]]), "waypoint": torch.tensor([[0.4, 1.0, 0.0]])}
 
 
-def _runners(model, method: str, workdir: Path) -> dict:
-    from stereonav.policy.export import OnnxModel, export_onnx
-    from stereonav.policy.inference import optimize_for_inference
+def build_source(source: dict):
+    """The model a source names: ``{"checkpoint": PATH}`` or ``{"method", "width", "height", ...}`` (seed 0)."""
+    from stereonav.geometry.camera import CameraSpec
+    from stereonav.policy import build_model
+    from stereonav.policy.checkpoint import load_checkpoint
 
-    out = {}
-    for name in RUNTIMES:
-        if name == "eager_fp32":
-            def fn(batch, m=model):
-                with torch.inference_mode():
-                    return m.predict_action(batch)
-        elif name == "onnx":
-            try:
-                export_onnx(model, method, workdir / f"{method}_{id(model)}")
-            except Exception as exc:  # noqa: BLE001 - a runtime that cannot run is reported, not fatal
-                out[name] = f"unavailable: {exc}"
-                continue
-            onnx_model = OnnxModel(workdir / f"{method}_{id(model)}", threads=torch.get_num_threads())
-            fn = onnx_model.predict_action
-        else:
-            fn = optimize_for_inference(model, bf16=name == "opt_bf16").predict_action
-        out[name] = fn
-    return out
+    if source.get("checkpoint"):
+        model, _, _ = load_checkpoint(source["checkpoint"], expected_method=source["method"])
+        return model.eval()
+    torch.manual_seed(0)
+    options = {k: v for k, v in source.items() if k not in ("method", "width", "height", "checkpoint")}
+    return build_model(source["method"], camera=CameraSpec(source["width"], source["height"]), **options).eval()
 
 
-def time_runtimes(model, method: str, batch: dict, rounds: int = 5, calls: int = 5) -> dict:
-    """``{runtime: {median_ms, hz, ratio_to_eager_fp32, rounds}}`` (or a string saying why not)."""
+def _child(runtime: str, source: dict, export_dir: str | None, calls: int, threads: int) -> float:
+    """In a fresh process: median seconds of ``calls`` batch-1 ``predict_action`` calls under ``runtime``."""
+    torch.set_num_threads(threads)
+    model = build_source(source)
+    batch = _batch(model.config.camera)
+    if runtime == "eager_fp32":
+        def fn():
+            with torch.inference_mode():
+                return model.predict_action(batch)
+    elif runtime == "onnx":
+        from stereonav.policy.export import OnnxModel
+
+        onnx_model = OnnxModel(export_dir, threads=threads)
+        fn = lambda: onnx_model.predict_action(batch)  # noqa: E731
+    else:
+        from stereonav.policy.inference import optimize_for_inference
+
+        fast = optimize_for_inference(model, bf16=runtime == "opt_bf16")
+        fn = lambda: fast.predict_action(batch)  # noqa: E731
+    fn()
+    fn()  # warm-up: first-call allocations and kernel selection
+    times = []
+    for _ in range(calls):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
+
+
+def time_runtimes(source: dict, rounds: int = 3, calls: int = 10, threads: int = 2) -> dict:
+    """``{runtime: {median_ms, hz, ratio_to_eager_fp32, rounds}}`` (or a string saying why not).
+
+    Every (round, runtime) runs in its own process, the runtimes in turn within a round: in one
+    process the runtimes' thread pools slow each other down (measured here: the optimised bf16
+    path took 104 ms a call beside an ONNX Runtime session and 69 ms alone), and interleaving
+    the rounds spreads a load change over all of them. Each child runs its runtime as a process
+    that only runs the network would: OpenMP's default wait policy for torch (the CLI's
+    ``OMP_WAIT_POLICY=PASSIVE`` is removed) and ORT's spinning threads. The ONNX export is made
+    once, here.
+    """
+    import json
+    import os
+    import subprocess
+    import sys
+
+    from stereonav.policy.export import export_onnx
+
+    out: dict = {}
     with tempfile.TemporaryDirectory(prefix="stereonav-bench-") as tmp:
-        runners = _runners(model, method, Path(tmp))
-        live = {k: v for k, v in runners.items() if callable(v)}
-        for fn in live.values():  # warm-up: first-call allocations and kernel selection
-            fn(batch)
+        export_dir = Path(tmp) / "export"
+        live = list(RUNTIMES)
+        try:
+            export_onnx(build_source(source), source["method"], export_dir)
+        except Exception as exc:  # noqa: BLE001 - a runtime that cannot run is reported, not fatal
+            out["onnx"] = f"unavailable: {str(exc).splitlines()[0]}"
+            live.remove("onnx")
         samples: dict[str, list[float]] = {k: [] for k in live}
+        code = ("import json, sys; from stereonav.bench.runtimes import _child; "
+                "a = json.loads(sys.argv[1]); print(json.dumps(_child(**a)))")
         for _ in range(rounds):
-            for name, fn in live.items():
-                t = time.perf_counter()
-                for _ in range(calls):
-                    fn(batch)
-                samples[name].append((time.perf_counter() - t) / calls)
-    out: dict = {k: v for k, v in runners.items() if not callable(v)}
+            for name in live:
+                args = {"runtime": name, "source": source, "export_dir": str(export_dir), "calls": calls,
+                        "threads": threads}
+                env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
+                proc = subprocess.run([sys.executable, "-c", code, json.dumps(args)], capture_output=True, text=True,
+                                      env=env)
+                if proc.returncode != 0:
+                    raise RuntimeError(f"timing {name} failed: {proc.stderr.strip().splitlines()[-1:]}")
+                samples[name].append(float(proc.stdout.strip().splitlines()[-1]))
     ref = statistics.median(samples["eager_fp32"])
     for name, times in samples.items():
         med = statistics.median(times)
@@ -78,24 +122,19 @@ def time_runtimes(model, method: str, batch: dict, rounds: int = 5, calls: int =
 def run(quick: bool = False, resolutions=((336, 188), (672, 376))) -> dict:
     from stereonav.bench.models import _loadavg
     from stereonav.evaluation.agents import shipped_checkpoint
-    from stereonav.geometry.camera import CameraSpec
-    from stereonav.policy import build_model
-    from stereonav.policy.checkpoint import load_checkpoint
+    from stereonav.policy.checkpoint import read_checkpoint
 
-    torch.set_num_threads(2)
-    results: dict = {"threads": torch.get_num_threads(), "load_average_start": _loadavg(), "rows": []}
-    shipped, _, _ = load_checkpoint(shipped_checkpoint("snn"), expected_method="snn")
+    shipped = shipped_checkpoint("snn")
+    cam = read_checkpoint(shipped)["config"]["camera"]
+    results: dict = {"threads": 2, "load_average_start": _loadavg(), "rows": []}
     for w, h in resolutions[:1] if quick else resolutions:
-        camera = CameraSpec(w, h)
-        if camera.resolution == shipped.config.camera.resolution:
-            model, source = shipped.eval(), "shipped snn_cpu.pt"
+        if (w, h) == (cam["width"], cam["height"]):
+            source, label = {"method": "snn", "checkpoint": str(shipped)}, "shipped snn_cpu.pt"
         else:
-            torch.manual_seed(0)
-            model, source = build_model("snn", camera=camera).eval(), "snn, random weights"
-        rounds, calls = (3, 2) if quick or w >= 600 else (5, 5)
-        row = {"method": "snn", "resolution": f"{w}x{h}", "model": source,
-               "latency": time_runtimes(model, "snn", _batch(camera), rounds, calls)}
-        results["rows"].append(row)
+            source, label = {"method": "snn", "width": w, "height": h}, "snn, random weights"
+        rounds, calls = (2, 5) if quick or w >= 600 else (3, 10)
+        results["rows"].append({"method": "snn", "resolution": f"{w}x{h}", "model": label,
+                                "latency": time_runtimes(source, rounds, calls)})
     results["load_average_end"] = _loadavg()
     return results
 

@@ -184,7 +184,7 @@ def parity(torch_model: nn.Module, onnx_model: "OnnxModel", batches) -> dict:
 class OnnxModel:
     """An export directory run by ONNX Runtime, with the torch inference model's interface."""
 
-    def __init__(self, path: str | Path, threads: int | None = None):
+    def __init__(self, path: str | Path, threads: int | None = None, spin: bool = False):
         _require_onnx()
         import onnxruntime as ort
 
@@ -204,6 +204,11 @@ class OnnxModel:
         if threads is not None:
             options.intra_op_num_threads = int(threads)
         options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+        # By default idle threads sleep rather than spin, as torch's do under the CLI
+        # (OMP_WAIT_POLICY=PASSIVE): spinning ORT threads take the cores from everything else the
+        # process runs between calls (rendering, the guide). ``spin=True`` is ORT's own default,
+        # a little faster for a process that only runs the network.
+        options.add_session_config_entry("session.intra_op.allow_spinning", "1" if spin else "0")
         self._perceive = ort.InferenceSession(str(self.path / "perceive.onnx"), options,
                                               providers=["CPUExecutionProvider"])
         self._decide = ort.InferenceSession(str(self.path / "decide.onnx"), options,
