@@ -12,20 +12,11 @@ from __future__ import annotations
 
 import statistics
 import tempfile
-import time
 from pathlib import Path
 
 import torch
 
 RUNTIMES = ("eager_fp32", "opt_fp32", "opt_bf16", "onnx")
-
-
-def _batch(camera, seed: int = 0) -> dict:
-    g = torch.Generator().manual_seed(seed)
-    return {"left": torch.randint(0, 255, (1, camera.height, camera.width, 3), dtype=torch.uint8, generator=g),
-            "right": torch.randint(0, 255, (1, camera.height, camera.width, 3), dtype=torch.uint8, generator=g),
-            "voxels": torch.zeros(1, 64, 64, 64, dtype=torch.uint8),
-            "goal": torch.tensor([[2.0, 1.0, 0.0]]), "waypoint": torch.tensor([[0.4, 1.0, 0.0]])}
 
 
 def build_source(source: dict):
@@ -44,9 +35,11 @@ def build_source(source: dict):
 
 def _child(runtime: str, source: dict, export_dir: str | None, calls: int, threads: int) -> float:
     """In a fresh process: median seconds of ``calls`` batch-1 ``predict_action`` calls under ``runtime``."""
+    from stereonav.bench.models import _batch, time_call
+
     torch.set_num_threads(threads)
     model = build_source(source)
-    batch = _batch(model.config.camera)
+    batch = _batch(model.config.camera)  # random images and voxels, a goal and a waypoint
     if runtime == "eager_fp32":
         def fn():
             with torch.inference_mode():
@@ -61,14 +54,7 @@ def _child(runtime: str, source: dict, export_dir: str | None, calls: int, threa
 
         fast = optimize_for_inference(model, bf16=runtime == "opt_bf16")
         fn = lambda: fast.predict_action(batch)  # noqa: E731
-    fn()
-    fn()  # warm-up: first-call allocations and kernel selection
-    times = []
-    for _ in range(calls):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times)
+    return time_call(fn, calls, warmup=2)["median_ms"] / 1e3
 
 
 def time_runtimes(source: dict, rounds: int = 3, calls: int = 10, threads: int = 2) -> dict:
@@ -77,10 +63,11 @@ def time_runtimes(source: dict, rounds: int = 3, calls: int = 10, threads: int =
     Every (round, runtime) runs in its own process, the runtimes in turn within a round: in one
     process the runtimes' thread pools slow each other down (measured here: the optimised bf16
     path took 104 ms a call beside an ONNX Runtime session and 69 ms alone), and interleaving
-    the rounds spreads a load change over all of them. Each child runs its runtime as a process
-    that only runs the network would: OpenMP's default wait policy for torch (the CLI's
-    ``OMP_WAIT_POLICY=PASSIVE`` is removed) and ORT's spinning threads. The ONNX export is made
-    once, here.
+    the rounds spreads a load change over all of them. Each child runs its runtime at its fastest
+    setting measured here: OpenMP's default wait policy for torch (the CLI's
+    ``OMP_WAIT_POLICY=PASSIVE`` is removed: it made the optimised bf16 SNN ~1.4× slower) and ORT
+    without spinning threads (spinning made it ~1.5× slower on this 2-core machine). The ONNX
+    export is made once, here.
     """
     import json
     import os

@@ -28,9 +28,10 @@ def parity_frames(model, method: str, scene: str, n: int) -> list[dict]:
     from stereonav.envs import PointNavEnv
     from stereonav.envs.episodes import load_episodes
     from stereonav.expert import ExpertAgent
-    from stereonav.navigation.guidance import expert_waypoints
+    from stereonav.geometry.frames import goal_in_robot_frame
 
     cfg = model.config
+    guided = getattr(cfg, "guidance", "none") == "waypoint"
     env = PointNavEnv(scene, resolution=cfg.camera.resolution, with_voxels=method == "gt-grid", max_steps=10 * n)
     frames = []
     try:
@@ -38,19 +39,16 @@ def parity_frames(model, method: str, scene: str, n: int) -> list[dict]:
         obs, info = env.reset(options={"episode": episode})
         expert = ExpertAgent()
         expert.reset({**info, "occupancy_map": env.occupancy_map})
-        poses = []
         while len(frames) < n:
             batch = {k: torch.from_numpy(np.ascontiguousarray(v))[None] for k, v in obs.items()
                      if k in (K.LEFT, K.RIGHT, K.VOXELS, K.GOAL)}
+            action = expert.act(obs, info)
+            if guided:  # the point the expert steered to: the waypoint as in training
+                batch[K.WAYPOINT] = torch.from_numpy(goal_in_robot_frame(info["pose"], expert.target))[None]
             frames.append(batch)
-            poses.append(np.asarray(info["pose"], dtype=np.float64))
-            obs, _, terminated, truncated, info = env.step(expert.act(obs, info))
+            obs, _, terminated, truncated, info = env.step(action)
             if terminated or truncated:
                 break
-        if getattr(cfg, "guidance", "none") == "waypoint":  # the expert's own targets as the waypoints
-            wps = expert_waypoints(env.occupancy_map, poses[0], episode.goal, poses)
-            for batch, wp in zip(frames, wps):
-                batch[K.WAYPOINT] = torch.from_numpy(wp)[None]
     finally:
         env.close()
     return frames

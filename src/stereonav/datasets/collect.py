@@ -248,12 +248,19 @@ def _worker_env(scene: str):
     return env
 
 
+def collection_expert_config(cfg: dict):
+    """The :class:`~stereonav.expert.agent.ExpertConfig` a collection config (``meta.json``'s
+    ``config``) drove its expert with: the default but for the controller it names."""
+    from stereonav.expert.agent import ExpertConfig
+
+    return ExpertConfig(controller=cfg.get("expert_controller", "pursuit"))
+
+
 def _make_collection_agent(cfg: dict):
     """The driving agent named by ``cfg["agent"]`` (``module:Class``); the expert gets its controller."""
     import importlib
 
     from stereonav.expert import ExpertAgent
-    from stereonav.expert.agent import ExpertConfig
 
     path = cfg["agent"]
     module, _, name = path.partition(":")
@@ -262,7 +269,7 @@ def _make_collection_agent(cfg: dict):
     except (ImportError, AttributeError) as exc:
         raise StereoNavError(f"cannot load the collection agent {path!r}: {exc}") from exc
     if isinstance(cls, type) and issubclass(cls, ExpertAgent):
-        return cls(ExpertConfig(controller=cfg.get("expert_controller", "pursuit")))
+        return cls(collection_expert_config(cfg))
     return cls()
 
 

@@ -53,10 +53,8 @@ class GridDataset(Dataset):
         self.grid = GridSpec.from_dict(self.meta["grid"])
         if memory not in MEMORIES:
             raise ValueError(f"memory must be one of {', '.join(MEMORIES)}, got {memory!r}")
-        from stereonav.constants import GUIDANCES
-
-        if guidance not in GUIDANCES:
-            raise ValueError(f"guidance must be one of {', '.join(GUIDANCES)}, got {guidance!r}")
+        if guidance not in K.GUIDANCES:
+            raise ValueError(f"guidance must be one of {', '.join(K.GUIDANCES)}, got {guidance!r}")
         episodes = select_episodes(self.root, split, scenes)
         self.split, self.memory, self.guidance, self.episodes = split, memory, guidance, episodes
         self.keys = GRID_KEYS + ((K.WAYPOINT,) if guidance == "waypoint" else ())
@@ -129,7 +127,7 @@ def load_expert_waypoints(root: Path, episodes, meta: dict, progress: bool = Fal
 
     from tqdm import tqdm
 
-    from stereonav.expert.agent import ExpertConfig
+    from stereonav.datasets.collect import collection_expert_config
     from stereonav.navigation.guidance import expert_waypoints
     from stereonav.navigation.occupancy import OccupancyMap
     from stereonav.sim.scenes import MAP_RESOLUTION, get_scene
@@ -142,7 +140,7 @@ def load_expert_waypoints(root: Path, episodes, meta: dict, progress: bool = Fal
                 cache = {k: z[k] for k in z.files}
         except (OSError, ValueError):  # a corrupt cache is rebuilt, never trusted
             cache = {}
-    expert = ExpertConfig(controller=meta.get("config", {}).get("expert_controller", "pursuit"))
+    expert = collection_expert_config(meta.get("config", {}))
     maps: dict[str, OccupancyMap] = {}
     out, added = [], False
     for info in tqdm(episodes, desc="expert waypoints", unit="ep", disable=not progress, file=sys.stderr, leave=False):

@@ -73,6 +73,8 @@ class DemoDataset(Dataset):
         self.modality = S.dataset_modality(self.meta)
         if self.grid.n % grid_n:
             raise ValueError(f"grid_n={grid_n} does not divide the stored {self.grid.n}³ grid (use 64, 16 or 4)")
+        if guidance not in K.GUIDANCES:
+            raise ValueError(f"guidance must be one of {', '.join(K.GUIDANCES)}, got {guidance!r}")
         if image_layout not in ("chw", "hwc"):
             raise ValueError(f"image_layout must be 'chw' or 'hwc', got {image_layout!r}")
         self.split = split
@@ -91,8 +93,6 @@ class DemoDataset(Dataset):
 
             self._waypoint = torch.from_numpy(np.concatenate(load_expert_waypoints(self.root, episodes, self.meta)))
             self.keys = self.keys + (K.WAYPOINT,)
-        elif guidance not in K.GUIDANCES:
-            raise ValueError(f"guidance must be one of {', '.join(K.GUIDANCES)}, got {guidance!r}")
 
     def __len__(self) -> int:
         return int(self._ends[-1])

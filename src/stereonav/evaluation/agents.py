@@ -68,28 +68,34 @@ def make_agent(method: str, checkpoint: str | Path | None = None, resolution: tu
         raise StereoNavError(f"unknown runtime {runtime!r}; choose one of {', '.join(RUNTIMES)}")
     path = Path(checkpoint) if checkpoint else shipped_checkpoint(method)
     if runtime == "onnx":
-        return _onnx_agent(method, path, odometry_noise)
-    if path.is_dir():
+        model = _onnx_model(method, path)
+    elif path.is_dir():
         raise CheckpointError(f"{path} is a directory: an ONNX export runs with --runtime onnx; torch needs a .pt")
-    if not path.is_file():
+    elif not path.is_file():
         raise CheckpointError(f"checkpoint not found: {path}")
-    model, _config, _extra = load_checkpoint(path, expected_method=method)
+    else:
+        model, _config, _extra = load_checkpoint(path, expected_method=method)
     if odometry_noise is not None and getattr(model.config, "guidance", "none") != "waypoint":
         raise StereoNavError(f"{path} is not waypoint-guided and maps nothing with odometry: --odometry-noise "
                              "is for the planner and guided policies")
-    agent = LearnedAgent(model, model.config.camera, model.config.grid, odometry_noise=odometry_noise)
+    # ONNX Runtime runs the export as it is (fp32); torch gets the optimised copy (bf16 where faster)
+    onnx = runtime == "onnx"
+    agent = LearnedAgent(model, model.config.camera, model.config.grid, optimize=not onnx,
+                         bf16=False if onnx else None, odometry_noise=odometry_noise)
     # what the evaluation loop must render for it (the gt-grid upper bound reads ground-truth voxels)
     agent.needs = (VOXELS,) if agent.needs_voxels else ()
     agent.resolution = model.config.camera.resolution
     return agent
 
 
-def _onnx_agent(method: str, path: Path, odometry_noise) -> Agent:
+def _onnx_model(method: str, path: Path):
+    """The ONNX Runtime model of an export directory, or of a checkpoint exported first (to a temporary directory)."""
+    import subprocess
+    import sys
     import tempfile
 
-    from stereonav.policy.agent import LearnedAgent
-    from stereonav.policy.checkpoint import load_checkpoint
     from stereonav.errors import StereoNavError
+    from stereonav.policy.checkpoint import load_checkpoint
     from stereonav.policy.export import OnnxModel
 
     if path.is_dir():
@@ -98,9 +104,6 @@ def _onnx_agent(method: str, path: Path, odometry_noise) -> Agent:
         load_checkpoint(path, expected_method=method)  # a clear error for a wrong checkpoint, before tracing
         # Traced in a child process: tracing after MuJoCo's EGL rendering in the same process
         # crashes (stereonav.policy.export), and the caller may have rendered already.
-        import subprocess
-        import sys
-
         out = Path(tempfile.mkdtemp(prefix="stereonav-onnx-")) / "export"
         proc = subprocess.run([sys.executable, "-m", "stereonav.cli.main", "export", "--method", method,
                                "--checkpoint", str(path), "--out", str(out), "--parity-frames", "0"],
@@ -112,11 +115,4 @@ def _onnx_agent(method: str, path: Path, odometry_noise) -> Agent:
         raise CheckpointError(f"checkpoint not found: {path}")
     if model.method != method:
         raise CheckpointError(f"{path} is an export of {model.method!r}, expected {method!r}")
-    if odometry_noise is not None and getattr(model.config, "guidance", "none") != "waypoint":
-        raise StereoNavError(f"{path} is not waypoint-guided and maps nothing with odometry: --odometry-noise "
-                             "is for the planner and guided policies")
-    agent = LearnedAgent(model, model.config.camera, model.config.grid, optimize=False, bf16=False,
-                         odometry_noise=odometry_noise)
-    agent.needs = (VOXELS,) if agent.needs_voxels else ()
-    agent.resolution = model.config.camera.resolution
-    return agent
+    return model

@@ -93,6 +93,7 @@ def seed_table(out: Path, runs: tuple[Run, ...], preset_seed: int, finished: set
     """Per run evaluated with several seeds: SR (all / seen / novel) of each seed, their mean and spread."""
     import numpy as np
 
+    from stereonav.evaluation.metrics import aggregate
     from stereonav.evaluation.runner import read_records
 
     groups: dict[str, list[tuple[int, list]]] = {}
@@ -108,7 +109,7 @@ def seed_table(out: Path, runs: tuple[Run, ...], preset_seed: int, finished: set
             entry = {"seed": seed, "n": len(recs)}
             for split in ("all", "seen", "novel"):
                 rs = [x for x in recs if split == "all" or x.get("split") == split]
-                entry[split] = float(np.mean([x["success"] for x in rs])) if rs else None
+                entry[split] = aggregate(rs)["SR"]["mean"] if rs else None
             entry["collision_ended"] = int(sum(x["collisions"] > 0 and not x["success"] for x in recs))
             row["seeds"].append(entry)
         for split in ("all", "seen", "novel"):

@@ -43,7 +43,7 @@ import numpy as np
 from stereonav.geometry.frames import wrap_angle
 from stereonav.geometry.robot import RobotSpec, integrate_unicycle
 from stereonav.navigation.collision import footprint_collides
-from stereonav.navigation.geodesic import NoPathError, inflate, line_of_sight, plan_path, polyline_length
+from stereonav.navigation.geodesic import NoPathError, farthest_visible, inflate, plan_path, polyline_length
 from stereonav.navigation.occupancy import OccupancyMap
 
 
@@ -346,16 +346,11 @@ class ExpertAgent:
             return self.path[-1] if len(self.path) else None
         cfg = self.config
         ahead = self._point_at(self._progress + cfg.lookahead)
-        for extra in dict.fromkeys((cfg.los_margin, 0.0)):
-            visible_map = inflate(self.occ, cfg.robot.radius + extra)
-            if not visible_map.is_free(xy):
-                continue
-            s = self._progress + cfg.lookahead
-            while s >= self._progress + cfg.min_lookahead - 1e-9:
-                p = self._point_at(s)
-                if line_of_sight(visible_map, xy, p):
-                    return p
-                s -= visible_map.resolution
+        maps = (inflate(self.occ, cfg.robot.radius + extra) for extra in dict.fromkeys((cfg.los_margin, 0.0)))
+        visible = farthest_visible(maps, xy, self._point_at, self._progress + cfg.lookahead,
+                                   self._progress + cfg.min_lookahead)
+        if visible is not None:
+            return visible
         if np.linalg.norm(ahead - xy) < 1e-6:
             return None
         return ahead

@@ -203,6 +203,26 @@ def line_of_sight(occ: OccupancyMap, p0, p1) -> bool:
     return not bool(occ.grid[r, c].any())
 
 
+def farthest_visible(maps, xy, point_at, s_far: float, s_near: float) -> np.ndarray | None:
+    """The path point ``point_at(s)`` for the largest ``s`` in ``[s_near, s_far]`` in sight of ``xy``.
+
+    ``s`` steps down from ``s_far`` by the map's resolution. ``maps`` are tried in turn (e.g. the
+    map inflated by decreasing margins; a lazy iterable inflates only what is needed); a map on
+    which ``xy`` itself is blocked is skipped. None when no map gives a visible point. This is the
+    target rule of the expert's follower and of the waypoint guide (stereonav.navigation.guidance).
+    """
+    for occ in maps:
+        if not occ.is_free(xy):
+            continue
+        s = s_far
+        while s >= s_near - 1e-9:
+            p = point_at(s)
+            if line_of_sight(occ, xy, p):
+                return p
+            s -= occ.resolution
+    return None
+
+
 # ----------------------------------------------------------------------------------------------
 # A*
 # ----------------------------------------------------------------------------------------------

@@ -30,7 +30,7 @@ import numpy as np
 from stereonav.constants import GOAL, GUIDANCES
 from stereonav.geometry.frames import goal_in_robot_frame
 from stereonav.navigation import planner as P
-from stereonav.navigation.geodesic import inflate, line_of_sight
+from stereonav.navigation.geodesic import farthest_visible, inflate
 from stereonav.navigation.occupancy import OccupancyMap
 from stereonav.navigation.planner_agent import PERCEPTION_DEFAULTS, PlannerAgent, PlannerConfig
 
@@ -58,17 +58,19 @@ def expert_waypoints(occupancy_map: OccupancyMap, start, goal_xy, poses, expert_
 
 
 class PathGuide(PlannerAgent):
-    """The planner's odometry-fused map and A*, without its follower: :meth:`waypoint` per step."""
+    """The planner's odometry-fused map and A*, without its follower: :meth:`waypoint` per step.
+
+    ``target_rule``: the :class:`~stereonav.expert.agent.ExpertConfig` whose ``lookahead``,
+    ``min_lookahead`` and ``los_margin`` make the target (default: the expert's defaults, so that
+    deployment waypoints mean what the training ones meant).
+    """
 
     def __init__(self, perception: Callable[[dict], np.ndarray] | None, camera=None, grid=None,
-                 config: PlannerConfig | None = None, lookahead: float = 0.4, min_lookahead: float = 0.15,
-                 los_margin: float = 0.03) -> None:
-        if not 0 < min_lookahead <= lookahead:
-            raise ValueError(f"PathGuide needs 0 < min_lookahead <= lookahead, got {min_lookahead}, {lookahead}")
+                 config: PlannerConfig | None = None, target_rule=None) -> None:
+        from stereonav.expert.agent import ExpertConfig
+
         super().__init__(perception, camera, grid, config)
-        # The expert's target rule (ExpertConfig: lookahead 0.4, min_lookahead 0.15, los_margin 0.03),
-        # so that deployment waypoints mean what the training ones meant.
-        self.target_lookahead, self.min_lookahead, self.los_margin = lookahead, min_lookahead, los_margin
+        self.target_rule = target_rule or ExpertConfig()
 
     def act(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
         raise TypeError("PathGuide gives waypoints (waypoint()), not actions; use PlannerAgent to drive")
@@ -100,19 +102,12 @@ class PathGuide(PlannerAgent):
 
     def target_on(self, occ: OccupancyMap, pose: np.ndarray, path: np.ndarray) -> np.ndarray:
         """The farthest point ≤ ``lookahead`` along ``path`` in sight of the robot (≥ ``min_lookahead``)."""
-        s0, _ = P.project_on_path(path, pose[:2])
-        radius = self.config.robot.radius
-        for extra in dict.fromkeys((self.los_margin, 0.0)):
-            visible = inflate(occ, radius + extra)
-            if not visible.is_free(pose[:2]):
-                continue
-            s = s0 + self.target_lookahead
-            while s >= s0 + self.min_lookahead - 1e-9:
-                p = P.point_at(path, s)
-                if line_of_sight(visible, pose[:2], p):
-                    return p
-                s -= visible.resolution
-        return P.point_at(path, s0 + self.target_lookahead)
+        rule, xy = self.target_rule, pose[:2]
+        s0, _ = P.project_on_path(path, xy)
+        maps = (inflate(occ, self.config.robot.radius + extra) for extra in dict.fromkeys((rule.los_margin, 0.0)))
+        visible = farthest_visible(maps, xy, lambda s: P.point_at(path, s), s0 + rule.lookahead,
+                                   s0 + rule.min_lookahead)
+        return visible if visible is not None else P.point_at(path, s0 + rule.lookahead)
 
 
 def make_path_guide(perception: Callable[[dict], np.ndarray] | None, source: str, camera=None,

@@ -156,7 +156,8 @@ def train_method(*, method: str, data: Path, out: Path, preset: Preset, modular:
         problem = missing_keys_message(probe.meta, needed, data, needed_by=f"training {method!r}")
         if problem:
             raise DatasetError(problem)
-        if getattr(model.config, "guidance", "none") == "waypoint":
+        guidance = getattr(model.config, "guidance", "none")
+        if guidance == "waypoint":
             from stereonav.datasets.grid_dataset import check_waypoint_scenes
 
             check_waypoint_scenes(probe.meta, data)  # refused before anything is written
@@ -185,7 +186,6 @@ def train_method(*, method: str, data: Path, out: Path, preset: Preset, modular:
 
         memory = getattr(model.config, "memory", "none")
         horizon = getattr(model.config, "memory_horizon", None)
-        guidance = getattr(model.config, "guidance", "none")
 
         def make_dataset(split: str, keys):
             # the full grid: the model max-pools to its own size (and checks the shape)
