@@ -19,7 +19,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "reproduce": ("reproduce", "collect → train every method → eval → report"),
     "bench": ("bench", "run the performance benchmarks"),
     "export": ("export", "export a trained agent's network to ONNX (checked against PyTorch on rendered frames)"),
-    "demo": ("demo", "the shipped SNN drives a few novel-scene episodes"),
+    "demo": ("demo", "a shipped model (SNN, or --method gt-grid) drives a few novel-scene episodes"),
 }
 
 
