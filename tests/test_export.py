@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import subprocess
@@ -62,6 +63,13 @@ def test_snn_export_matches_pytorch_on_rendered_frames(tmp_path):
     assert set(onnx_model.predict_voxels(batch)) == {64}
     with pytest.raises(KeyError, match="waypoint"):
         onnx_model.decide(h_o, {K.GOAL: batch[K.GOAL]})
+    if importlib.util.find_spec("openvino") is not None:  # the same export under OpenVINO (.[openvino])
+        ov_model = OnnxModel(out, engine="openvino")
+        h_v, v_v = ov_model.perceive(batch)
+        assert torch.allclose(h_t, h_v, atol=1e-3) and torch.allclose(v_t, v_v, atol=1e-3)
+        assert torch.equal(ov_model.decide(h_v, batch), a_t)
+    with pytest.raises(ValueError, match="engine"):
+        OnnxModel(out, engine="tensorrt")
 
 
 def test_onnx_agent_drives_as_the_torch_agent(tmp_path):
@@ -111,7 +119,9 @@ def test_runtime_benchmark_times_every_runtime_against_eager():
     lat = time_runtimes({"method": "gt-grid", "width": 96, "height": 54, "policy_grid": 4}, rounds=1, calls=2)
     assert set(lat) == set(RUNTIMES)
     assert lat["eager_fp32"]["ratio_to_eager_fp32"] == 1.0
-    assert all(lat[r]["hz"] > 0 and lat[r]["rounds"] == 1 for r in RUNTIMES)
+    timed = [r for r in RUNTIMES if not isinstance(lat[r], str)]  # openvino is optional: "unavailable: …"
+    assert set(RUNTIMES) - set(timed) <= {"openvino"}
+    assert all(lat[r]["hz"] > 0 and lat[r]["rounds"] == 1 for r in timed)
     table = format_table({"threads": 2, "load_average_start": 1.0, "load_average_end": 1.0,
                           "rows": [{"model": "m", "resolution": "96x54", "latency": lat}]})
     assert "×1.00" in table and table.count("|") > 8

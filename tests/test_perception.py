@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import pytest
 import torch
 
@@ -171,3 +173,51 @@ def test_resnet_loads_a_local_state_dict_and_reports_a_bad_one(tmp_path):
         ResNetEncoder(3, 256, str(tmp_path / "bad.pth"))
     with pytest.raises(CheckpointError, match="not found"):
         ResNetEncoder(3, 256, str(tmp_path / "missing.pth"))
+
+
+def test_weighted_bce_against_hand_computed_case():
+    from stereonav.perception.losses import weighted_bce
+
+    pred = torch.tensor([0.5, 0.5, 0.9, 0.1])
+    target = torch.tensor([1.0, 0.0, 1.0, 0.0])
+    w = 10.0
+    expected = -(w * math.log(0.5) + math.log(0.5) + w * math.log(0.9) + math.log(0.9)) / 4
+    assert float(weighted_bce(pred, target, w)) == pytest.approx(expected, rel=1e-5)
+    assert torch.isfinite(weighted_bce(torch.tensor([0.0, 1.0]), torch.tensor([1.0, 0.0]), w))  # clamped
+    preds = {8: torch.full((1, 8, 8, 8), 0.5)}
+    voxels = torch.zeros(1, 64, 64, 64)
+    iou_only, _ = multilevel_iou_loss(preds, voxels)
+    both, logs = multilevel_iou_loss(preds, voxels, bce_weight=0.5)
+    assert float(both - iou_only) == pytest.approx(0.5 * math.log(2), rel=1e-5) and "bce" in logs
+
+
+def test_slim_half_resolution_network_takes_full_size_images():
+    cam = CameraSpec(336, 188)
+    authors = StereoVoxelNetConfig(camera=cam)
+    slim = StereoVoxelNetConfig(camera=cam, extractor_blocks=(1, 4, 1, 1), fc_hidden=128, input_scale=2,
+                                latent_norm=True)
+    # the pooled pair is 168×94: its features are at 1/8 of the camera's pixels, so the levels are
+    # f·B/z / 8 (max_disparity stays in the camera's pixels: z = 0.1 m, 202 px, is still dropped)
+    assert slim.levels == disparity_levels(cam, GridSpec(), feature_stride=8) == [0, 1, 2, 3, 5]
+    n_authors = sum(p.numel() for p in StereoVoxelNet(authors).parameters())
+    net = StereoVoxelNet(slim).eval()
+    assert sum(p.numel() for p in net.parameters()) < 0.6 * n_authors
+    left, right = torch.rand(2, 3, 188, 336), torch.rand(2, 3, 188, 336)
+    with torch.no_grad():
+        out = net(left, right)
+        latent = net.encoder(net.cost_volume(*net.features(left, right)))
+    assert {s: tuple(v.shape) for s, v in out.items()} == {s: (2, s, s, s) for s in (8, 16, 32, 64)}
+    # the latent norm: zero mean per sample, and a variance that cannot exceed 1 however large the
+    # FC outputs grow (at most 1: LayerNorm's ε shrinks the tiny latents of a fresh network)
+    assert torch.allclose(latent.mean(1), torch.zeros(2), atol=1e-5)
+    assert float(latent.var(1, unbiased=False).max()) <= 1.0 + 1e-4
+    huge = net.encoder.norm(1e6 * torch.rand(2, 128))
+    assert torch.allclose(huge.var(1, unbiased=False), torch.ones(2), atol=1e-3)
+    # a config saved before these fields existed rebuilds the authors' network
+    old = {k: v for k, v in authors.to_dict().items()
+           if k not in ("extractor_blocks", "fc_hidden", "input_scale", "latent_norm")}
+    assert StereoVoxelNetConfig.from_dict(old).extractor_blocks == (3, 16, 3, 3)
+    with pytest.raises(ValueError, match="input_scale"):
+        StereoVoxelNetConfig(camera=cam, input_scale=3)
+    with pytest.raises(ValueError, match="extractor_blocks"):
+        StereoVoxelNetConfig(camera=cam, extractor_blocks=(1, 2, 3))

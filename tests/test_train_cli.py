@@ -214,3 +214,14 @@ def test_a_guided_policy_on_scenes_without_a_map_is_refused_before_writing(data,
                  "--no-progress"])  # the 'ours' recipe: waypoint guidance
     assert code != 0
     assert not out.exists()
+
+
+def test_bf16_is_native_only_with_amx_or_avx512_bf16(tmp_path):
+    from stereonav.cli.train import cpu_has_native_bf16
+
+    info = tmp_path / "cpuinfo"
+    info.write_text("processor : 0\nflags : fpu sse2 avx2 fma\n")
+    assert not cpu_has_native_bf16(str(info))
+    info.write_text("processor : 0\nflags : fpu avx2 avx512f avx512_bf16 amx_tile amx_bf16\n")
+    assert cpu_has_native_bf16(str(info))
+    assert cpu_has_native_bf16(str(tmp_path / "missing"))  # unknown: the preset's choice stands

@@ -2,8 +2,8 @@
 
 Runtimes (:data:`RUNTIMES`): eager PyTorch fp32 (the reference of every ratio), the optimised
 copy in fp32 and in bf16 autocast (:func:`~stereonav.policy.inference.optimize_for_inference`,
-what ``stereonav eval`` runs), and ONNX Runtime on the export (:mod:`stereonav.policy.export`,
-fp32). Each runtime is timed in a process of its own (:func:`time_runtimes`), in interleaved
+what ``stereonav eval`` runs), and ONNX Runtime and OpenVINO on the export
+(:mod:`stereonav.policy.export`, fp32). Each runtime is timed in a process of its own (:func:`time_runtimes`), in interleaved
 rounds; the median over rounds is reported. Models: the shipped SNN at its 336×188, and an SNN of the same
 architecture (random weights) at 672×376.
 """
@@ -16,7 +16,7 @@ from pathlib import Path
 
 import torch
 
-RUNTIMES = ("eager_fp32", "opt_fp32", "opt_bf16", "onnx")
+RUNTIMES = ("eager_fp32", "opt_fp32", "opt_bf16", "onnx", "openvino")
 
 
 def build_source(source: dict):
@@ -44,10 +44,10 @@ def _child(runtime: str, source: dict, export_dir: str | None, calls: int, threa
         def fn():
             with torch.inference_mode():
                 return model.predict_action(batch)
-    elif runtime == "onnx":
+    elif runtime in ("onnx", "openvino"):
         from stereonav.policy.export import OnnxModel
 
-        onnx_model = OnnxModel(export_dir, threads=threads)
+        onnx_model = OnnxModel(export_dir, threads=threads, engine="openvino" if runtime == "openvino" else "onnxruntime")
         fn = lambda: onnx_model.predict_action(batch)  # noqa: E731
     else:
         from stereonav.policy.inference import optimize_for_inference
@@ -83,8 +83,15 @@ def time_runtimes(source: dict, rounds: int = 3, calls: int = 10, threads: int =
         try:
             export_onnx(build_source(source), source["method"], export_dir)
         except Exception as exc:  # noqa: BLE001 - a runtime that cannot run is reported, not fatal
-            out["onnx"] = f"unavailable: {str(exc).splitlines()[0]}"
-            live.remove("onnx")
+            for name in ("onnx", "openvino"):
+                out[name] = f"unavailable: {str(exc).splitlines()[0]}"
+                live.remove(name)
+        try:
+            import openvino  # noqa: F401
+        except ImportError:
+            if "openvino" in live:
+                out["openvino"] = "unavailable: pip install -e .[openvino]"
+                live.remove("openvino")
         samples: dict[str, list[float]] = {k: [] for k in live}
         code = ("import json, sys; from stereonav.bench.runtimes import _child; "
                 "a = json.loads(sys.argv[1]); print(json.dumps(_child(**a)))")
@@ -112,13 +119,16 @@ def run(quick: bool = False, resolutions=((336, 188), (672, 376))) -> dict:
     from stereonav.policy.checkpoint import read_checkpoint
 
     shipped = shipped_checkpoint("snn")
-    cam = read_checkpoint(shipped)["config"]["camera"]
+    shipped_config = read_checkpoint(shipped)["config"]
+    cam = shipped_config["camera"]
+    # the other resolutions get the shipped architecture (random weights): everything but the camera
+    architecture = {k: v for k, v in shipped_config.items() if k not in ("camera", "stage")}
     results: dict = {"threads": 2, "load_average_start": _loadavg(), "rows": []}
     for w, h in resolutions[:1] if quick else resolutions:
         if (w, h) == (cam["width"], cam["height"]):
             source, label = {"method": "snn", "checkpoint": str(shipped)}, "shipped snn_cpu.pt"
         else:
-            source, label = {"method": "snn", "width": w, "height": h}, "snn, random weights"
+            source, label = {"method": "snn", "width": w, "height": h, **architecture}, "snn, random weights"
         rounds, calls = (2, 5) if quick or w >= 600 else (3, 10)
         results["rows"].append({"method": "snn", "resolution": f"{w}x{h}", "model": label,
                                 "latency": time_runtimes(source, rounds, calls)})

@@ -35,9 +35,10 @@ def configure(p: argparse.ArgumentParser) -> None:
                    help="end: a collision ends the episode as a failure (the default; docs/conventions.md); continue: the "
                         "colliding step is refused and counted, the episode goes on (the robot may turn away)")
     p.add_argument("--max-steps", type=int, default=500, help="step limit of an episode")
-    p.add_argument("--runtime", choices=("torch", "onnx"), default="torch",
-                   help="how a learned agent's network runs: torch, or ONNX Runtime on an export directory "
-                        "(`stereonav export`; a .pt checkpoint is exported first); needs pip install -e .[onnx]")
+    p.add_argument("--runtime", choices=("torch", "onnx", "openvino"), default="torch",
+                   help="how a learned agent's network runs: torch, or ONNX Runtime / OpenVINO on an export "
+                        "directory (`stereonav export`; a .pt checkpoint is exported first); needs "
+                        "pip install -e .[onnx] (and .[openvino])")
     p.add_argument("--odometry-noise", nargs=2, type=float, default=None, metavar=("SIGMA_T", "SIGMA_R"),
                    help="wheel-odometry drift for the agents that map with odometry (planner, waypoint-guided "
                         "policies): σ_t metres per metre driven, σ_r radians per radian turned (default: exact)")

@@ -18,6 +18,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "eval": ("eval", "evaluate a method on the fixed episodes of some scenes"),
     "reproduce": ("reproduce", "collect → train every method → eval → report"),
     "bench": ("bench", "run the performance benchmarks"),
+    "perception": ("perception", "score a perception's voxels (snn checkpoint or SGBM) against a dataset's ground truth"),
     "export": ("export", "export a trained agent's network to ONNX (checked against PyTorch on rendered frames)"),
     "demo": ("demo", "a shipped model (SNN, or --method gt-grid) drives a few novel-scene episodes"),
 }

@@ -109,6 +109,10 @@ def resolve_preset(args: argparse.Namespace):
             train[name] = getattr(args, arg)
     if not args.progress:
         train["progress"] = False
+    if args.amp is None and preset.train.amp and _runs_on_cpu(args.device) and not cpu_has_native_bf16():
+        train["amp"] = False
+        print("stereonav train: bf16 off: this CPU has neither AMX-BF16 nor AVX512-BF16, so bf16 autocast is "
+              "emulated and slower than fp32 (docs/training.md); --amp forces it", file=sys.stderr)
     options = dict(args.model_option)
     if args.resnet_weights is not None:
         if args.method != "resnet":
@@ -120,6 +124,26 @@ def resolve_preset(args: argparse.Namespace):
 
     preset = preset.replace(model={"grid_n": args.grid})
     return apply_recipe(preset, args.method, args.recipe, train_overrides=train, model_overrides=options)
+
+
+def cpu_has_native_bf16(cpuinfo: str = "/proc/cpuinfo") -> bool:
+    """True when the CPU flags name AMX-BF16 or AVX512-BF16, the instructions bf16 autocast needs to pay off."""
+    try:
+        with open(cpuinfo) as f:
+            flags = next((line for line in f if line.startswith("flags")), "")
+    except OSError:
+        return True  # unknown: keep the preset's choice
+    return bool({"amx_bf16", "avx512_bf16"} & set(flags.split()))
+
+
+def _runs_on_cpu(device: str) -> bool:
+    if device == "cpu":
+        return True
+    if device == "cuda":
+        return False
+    import torch
+
+    return not torch.cuda.is_available()
 
 
 def run(args: argparse.Namespace) -> int:

@@ -26,8 +26,9 @@ def shipped_checkpoint(method: str = "snn") -> Path:
     return path
 
 
-RUNTIMES = ("torch", "onnx")
-"""How a learned agent's network runs: PyTorch (optimised, bf16 where faster) or ONNX Runtime (fp32)."""
+RUNTIMES = ("torch", "onnx", "openvino")
+"""How a learned agent's network runs: PyTorch (optimised, bf16 where faster), or its ONNX export
+under ONNX Runtime or OpenVINO (fp32)."""
 
 
 def make_agent(method: str, checkpoint: str | Path | None = None, resolution: tuple[int, int] | None = None,
@@ -39,8 +40,8 @@ def make_agent(method: str, checkpoint: str | Path | None = None, resolution: tu
     waypoint-guided policies map with (:class:`~stereonav.navigation.planner_agent.WheelOdometry`);
     refused for an agent that uses none.
 
-    ``runtime="onnx"``: ``checkpoint`` is an export directory (``stereonav export``), or a
-    checkpoint that is exported first into a temporary directory (:mod:`stereonav.policy.export`).
+    ``runtime="onnx"`` / ``"openvino"``: ``checkpoint`` is an export directory (``stereonav export``),
+    or a checkpoint that is exported first into a temporary directory (:mod:`stereonav.policy.export`).
     """
     from stereonav.errors import StereoNavError
 
@@ -67,10 +68,11 @@ def make_agent(method: str, checkpoint: str | Path | None = None, resolution: tu
     if runtime not in RUNTIMES:
         raise StereoNavError(f"unknown runtime {runtime!r}; choose one of {', '.join(RUNTIMES)}")
     path = Path(checkpoint) if checkpoint else shipped_checkpoint(method)
-    if runtime == "onnx":
-        model = _onnx_model(method, path)
+    if runtime in ("onnx", "openvino"):
+        model = _onnx_model(method, path, engine="openvino" if runtime == "openvino" else "onnxruntime")
     elif path.is_dir():
-        raise CheckpointError(f"{path} is a directory: an ONNX export runs with --runtime onnx; torch needs a .pt")
+        raise CheckpointError(f"{path} is a directory: an ONNX export runs with --runtime onnx or openvino; "
+                              "torch needs a .pt")
     elif not path.is_file():
         raise CheckpointError(f"checkpoint not found: {path}")
     else:
@@ -78,8 +80,8 @@ def make_agent(method: str, checkpoint: str | Path | None = None, resolution: tu
     if odometry_noise is not None and getattr(model.config, "guidance", "none") != "waypoint":
         raise StereoNavError(f"{path} is not waypoint-guided and maps nothing with odometry: --odometry-noise "
                              "is for the planner and guided policies")
-    # ONNX Runtime runs the export as it is (fp32); torch gets the optimised copy (bf16 where faster)
-    onnx = runtime == "onnx"
+    # the ONNX runtimes run the export as it is (fp32); torch gets the optimised copy (bf16 where faster)
+    onnx = runtime != "torch"
     agent = LearnedAgent(model, model.config.camera, model.config.grid, optimize=not onnx,
                          bf16=False if onnx else None, odometry_noise=odometry_noise)
     # what the evaluation loop must render for it (the gt-grid upper bound reads ground-truth voxels)
@@ -88,8 +90,8 @@ def make_agent(method: str, checkpoint: str | Path | None = None, resolution: tu
     return agent
 
 
-def _onnx_model(method: str, path: Path):
-    """The ONNX Runtime model of an export directory, or of a checkpoint exported first (to a temporary directory)."""
+def _onnx_model(method: str, path: Path, engine: str = "onnxruntime"):
+    """The ONNX model of an export directory, or of a checkpoint exported first (to a temporary directory)."""
     import subprocess
     import sys
     import tempfile
@@ -99,7 +101,7 @@ def _onnx_model(method: str, path: Path):
     from stereonav.policy.export import OnnxModel
 
     if path.is_dir():
-        model = OnnxModel(path)
+        model = OnnxModel(path, engine=engine)
     elif path.is_file():
         load_checkpoint(path, expected_method=method)  # a clear error for a wrong checkpoint, before tracing
         # Traced in a child process: tracing after MuJoCo's EGL rendering in the same process
@@ -110,7 +112,7 @@ def _onnx_model(method: str, path: Path):
                               capture_output=True, text=True)
         if proc.returncode != 0:
             raise StereoNavError(f"exporting {path} to ONNX failed: {proc.stderr.strip().splitlines()[-1:]}")
-        model = OnnxModel(out)
+        model = OnnxModel(out, engine=engine)
     else:
         raise CheckpointError(f"checkpoint not found: {path}")
     if model.method != method:

@@ -124,9 +124,11 @@ class MobileFeatureExtractor(nn.Module):
     ``widths`` are the channels of stages 2–4 (their concatenation is the output):
     :data:`SVN_WIDTHS` (160 channels, StereoVoxelNet) or :data:`MSNET_WIDTHS` (320, MobileStereoNet).
     ``relu_after_stem`` adds the ReLUs between the three stem blocks (StereoVoxelNet's variant).
+    ``blocks`` are the residual blocks of stages 1–4 (MobileStereoNet's 3, 16, 3, 3).
     """
 
-    def __init__(self, relu_after_stem: bool = False, expansion: float = 3.0, widths=SVN_WIDTHS):
+    def __init__(self, relu_after_stem: bool = False, expansion: float = 3.0, widths=SVN_WIDTHS,
+                 blocks: tuple[int, int, int, int] = (3, 16, 3, 3)):
         super().__init__()
         stem: list[nn.Module] = []
         for cin, stride in ((3, 2), (32, 1), (32, 1)):
@@ -135,12 +137,13 @@ class MobileFeatureExtractor(nn.Module):
                 stem.append(nn.ReLU(inplace=True))
         self.stem = nn.Sequential(*stem)
         self._inplanes = 32
-        self.layer1 = self._make_stage(32, blocks=3, stride=1, pad=1, dilation=1)
+        b1, b2, b3, b4 = blocks
+        self.layer1 = self._make_stage(32, blocks=b1, stride=1, pad=1, dilation=1)
         w2, w3, w4 = widths
         self.out_channels = w2 + w3 + w4
-        self.layer2 = self._make_stage(w2, blocks=16, stride=2, pad=1, dilation=1)
-        self.layer3 = self._make_stage(w3, blocks=3, stride=1, pad=1, dilation=1)
-        self.layer4 = self._make_stage(w4, blocks=3, stride=1, pad=1, dilation=2)
+        self.layer2 = self._make_stage(w2, blocks=b2, stride=2, pad=1, dilation=1)
+        self.layer3 = self._make_stage(w3, blocks=b3, stride=1, pad=1, dilation=1)
+        self.layer4 = self._make_stage(w4, blocks=b4, stride=1, pad=1, dilation=2)
 
     def _make_stage(self, planes: int, blocks: int, stride: int, pad: int, dilation: int) -> nn.Sequential:
         downsample = None

@@ -39,22 +39,51 @@ def max_pool_grid(voxels: torch.Tensor, n: int) -> torch.Tensor:
     return F.max_pool3d(voxels.float().unsqueeze(1), kernel_size=big // n).squeeze(1)
 
 
-def multilevel_iou_loss(
-    preds: dict[int, torch.Tensor], voxels: torch.Tensor, weights: dict[int, float] | None = None
-) -> tuple[torch.Tensor, dict[str, float]]:
-    """Σ_levels w_s · (1 − IoU(pred_s, maxpool_s(GT))) with equal weights summing to 1 by default.
+def weighted_bce(pred: torch.Tensor, target: torch.Tensor, pos_weight: float) -> torch.Tensor:
+    """Mean of ``−[w·g·log p + (1 − g)·log(1 − p)]`` over every voxel, ``w`` = ``pos_weight``.
 
-    The authors weight their four levels 0.25 each (``model_loss`` in their code). Returns the loss
-    and per-level IoUs for logging (``iou_8``, ``iou_64``, …).
+    ``pred`` holds probabilities (the heads end in a sigmoid), clamped to [1e-6, 1 − 1e-6] so an
+    overconfident voxel gives a finite loss. With 1–3 % of voxels occupied, an unweighted BCE is
+    minimised by predicting almost nothing; ``w`` ≈ 10 brings the occupied voxels' share of the
+    loss to about a fifth.
+    """
+    if pred.shape != target.shape:
+        raise ValueError(f"prediction shape {tuple(pred.shape)} does not match target shape {tuple(target.shape)}")
+    p = pred.float().clamp(1e-6, 1.0 - 1e-6)
+    g = target.float()
+    return -(pos_weight * g * torch.log(p) + (1.0 - g) * torch.log1p(-p)).mean()
+
+
+PERCEPTION_LOSSES = ("iou", "iou+bce")
+
+
+def multilevel_iou_loss(
+    preds: dict[int, torch.Tensor], voxels: torch.Tensor, weights: dict[int, float] | None = None,
+    bce_weight: float = 0.0, bce_pos_weight: float = 10.0,
+) -> tuple[torch.Tensor, dict[str, float]]:
+    """Σ_levels w_s · [(1 − IoU(pred_s, G_s)) + λ·BCE_w(pred_s, G_s)], G_s = maxpool_s(GT).
+
+    Equal level weights summing to 1 by default: the authors weight their four levels 0.25 each
+    (``model_loss`` in their code), with λ = 0 (the paper's L_p). λ = ``bce_weight`` adds
+    :func:`weighted_bce` at every level. Returns the loss and per-level IoUs for logging
+    (``iou_8``, ``iou_64``, …, and ``bce`` when λ > 0).
     """
     if not preds:
         raise ValueError("no predicted grid levels")
     weights = weights or {s: 1.0 / len(preds) for s in preds}
     total = voxels.new_zeros((), dtype=torch.float32)
+    bce_total = 0.0
     logs: dict[str, float] = {}
     for size, pred in preds.items():
         target = max_pool_grid(voxels, size)
         iou = soft_iou(pred, target)
-        total = total + weights[size] * (1.0 - iou)
+        term = 1.0 - iou
+        if bce_weight > 0:
+            bce = weighted_bce(pred, target, bce_pos_weight)
+            term = term + bce_weight * bce
+            bce_total += weights[size] * float(bce.detach())
+        total = total + weights[size] * term
         logs[f"iou_{size}"] = float(iou.detach())
+    if bce_weight > 0:
+        logs["bce"] = bce_total
     return total, logs

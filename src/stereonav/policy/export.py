@@ -17,6 +17,8 @@ folded, the cost volume as grouped convolutions), at batch 1 and the checkpoint'
 ``sgbm`` is not exportable (its grid is OpenCV's SGBM, not a network).
 
 Needs the optional packages ``onnx``, ``onnxscript`` and ``onnxruntime`` (``pip install -e .[onnx]``).
+The same export also runs under OpenVINO (``OnnxModel(path, engine="openvino")``, ``eval --runtime
+openvino``; ``pip install -e .[openvino]``), which compiles the ONNX graphs for the CPU itself.
 """
 
 from __future__ import annotations
@@ -38,6 +40,8 @@ EXPORT_FORMAT = "stereonav-onnx"
 EXPORT_VERSION = 1
 EXPORTABLE = ("snn", "gt-grid", "resnet", "mono-depth", "stereo-depth")
 FORMATS = ("onnx",)
+ENGINES = ("onnxruntime", "openvino")
+"""What runs an export's graphs: ONNX Runtime's CPU provider, or OpenVINO's CPU plugin."""
 
 
 def _require_onnx():
@@ -181,10 +185,32 @@ def parity(torch_model: nn.Module, onnx_model: "OnnxModel", batches) -> dict:
             "actions_equal": same}
 
 
-class OnnxModel:
-    """An export directory run by ONNX Runtime, with the torch inference model's interface."""
+class _OpenVinoSession:
+    """One ONNX graph compiled by OpenVINO for the CPU, with ONNX Runtime's ``run(None, feeds)`` call."""
 
-    def __init__(self, path: str | Path, threads: int | None = None, spin: bool = False):
+    def __init__(self, path: Path, threads: int | None):
+        try:
+            import openvino as ov
+        except ImportError:
+            raise StereoNavError("the openvino runtime needs the optional package openvino: "
+                                 "pip install -e .[openvino]") from None
+        config = {"PERFORMANCE_HINT": "LATENCY"}  # batch 1, one stream: the agent's case
+        if threads is not None:
+            config["INFERENCE_NUM_THREADS"] = int(threads)
+        self._compiled = ov.Core().compile_model(str(path), "CPU", config)
+        self._request = self._compiled.create_infer_request()
+
+    def run(self, _output_names, feeds: dict) -> list[np.ndarray]:
+        results = self._request.infer(feeds)
+        return [np.asarray(results[port]) for port in self._compiled.outputs]
+
+
+class OnnxModel:
+    """An export directory run by ONNX Runtime (or OpenVINO), with the torch inference model's interface."""
+
+    def __init__(self, path: str | Path, threads: int | None = None, spin: bool = False, engine: str = "onnxruntime"):
+        if engine not in ENGINES:
+            raise ValueError(f"unknown engine {engine!r}; choose one of {', '.join(ENGINES)}")
         _require_onnx()
         import onnxruntime as ort
 
@@ -209,10 +235,15 @@ class OnnxModel:
         # process runs between calls (rendering, the guide). ``spin=True`` is ORT's own default,
         # a little faster for a process that only runs the network.
         options.add_session_config_entry("session.intra_op.allow_spinning", "1" if spin else "0")
-        self._perceive = ort.InferenceSession(str(self.path / "perceive.onnx"), options,
-                                              providers=["CPUExecutionProvider"])
-        self._decide = ort.InferenceSession(str(self.path / "decide.onnx"), options,
-                                            providers=["CPUExecutionProvider"])
+        self.engine = engine
+        if engine == "openvino":
+            self._perceive = _OpenVinoSession(self.path / "perceive.onnx", threads)
+            self._decide = _OpenVinoSession(self.path / "decide.onnx", threads)
+        else:
+            self._perceive = ort.InferenceSession(str(self.path / "perceive.onnx"), options,
+                                                  providers=["CPUExecutionProvider"])
+            self._decide = ort.InferenceSession(str(self.path / "decide.onnx"), options,
+                                                providers=["CPUExecutionProvider"])
         self.bf16 = False
 
     def eval(self) -> "OnnxModel":

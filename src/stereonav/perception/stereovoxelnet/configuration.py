@@ -10,6 +10,8 @@ from stereonav.geometry.camera import CameraSpec
 from stereonav.geometry.grid import GridSpec
 
 SUPPORTED_OUTPUT_GRIDS = (4, 8, 16, 32, 64)
+AUTHORS_EXTRACTOR_BLOCKS = (3, 16, 3, 3)
+SLIM_EXTRACTOR_BLOCKS = (1, 4, 1, 1)
 
 
 @dataclass
@@ -35,6 +37,23 @@ class StereoVoxelNetConfig:
     encoder_pool: tuple[int, int] = (3, 7)
     """The 2-D encoder's output is average-pooled to this (H, W) so the FC input (256·3·7, the
     authors' size) does not depend on the image size."""
+    extractor_blocks: tuple[int, int, int, int] = AUTHORS_EXTRACTOR_BLOCKS
+    """MobileV1 residual blocks in the extractor's stages 1–4 (the authors': 3, 16, 3, 3); the 16
+    blocks at 1/4 resolution are most of a training step's time on a CPU."""
+    fc_hidden: int = 512
+    """Width of the encoder's two hidden FC layers (the authors': 512; their first FC alone is
+    256·3·7·512 = 2.75 M parameters)."""
+    input_scale: int = 1
+    """Average-pool both images by this factor before the extractor (1: the camera's resolution).
+    The network still takes the camera's full-size images; its features are then at 1/(4·s) of
+    the camera's pixels and the disparity levels are rounded at that scale (``max_disparity`` stays
+    in the camera's pixels). 2 makes the extractor ~4× cheaper and the depth planes coarser
+    (levels 0, 1, 2, 3, 5 instead of 0, 1, 2, 3, 4, 6, 10 at 336×188)."""
+    latent_norm: bool = False
+    """LayerNorm (no affine) on the latent before the decoder. Without it nothing bounds the
+    latent's scale: the FC stack has no normalisation and the decoder's BatchNorms make the loss
+    blind to that scale, so it drifts (a first-stage running variance of 2.9·10⁷ after the ``cpu``
+    reproduction) and the eval-mode statistics lag the train-mode ones."""
 
     def __post_init__(self) -> None:
         if isinstance(self.camera, dict):
@@ -42,6 +61,13 @@ class StereoVoxelNetConfig:
         if isinstance(self.grid, dict):
             self.grid = GridSpec.from_dict(self.grid)
         self.encoder_pool = tuple(int(v) for v in self.encoder_pool)
+        self.extractor_blocks = tuple(int(v) for v in self.extractor_blocks)
+        if len(self.extractor_blocks) != 4 or min(self.extractor_blocks) < 1:
+            raise ValueError(f"extractor_blocks needs 4 positive block counts, got {self.extractor_blocks}")
+        if self.fc_hidden < 1:
+            raise ValueError(f"fc_hidden must be positive, got {self.fc_hidden}")
+        if self.input_scale not in (1, 2, 4):
+            raise ValueError(f"input_scale must be 1, 2 or 4, got {self.input_scale}")
         if self.output_grid not in SUPPORTED_OUTPUT_GRIDS:
             raise ValueError(f"output_grid must be one of {SUPPORTED_OUTPUT_GRIDS}, got {self.output_grid}")
         if self.output_grid > self.grid.n:
@@ -51,7 +77,8 @@ class StereoVoxelNetConfig:
 
     @property
     def levels(self) -> list[int]:
-        return disparity_levels(self.camera, self.grid, self.plane_step, self.max_disparity, self.feature_stride)
+        return disparity_levels(self.camera, self.grid, self.plane_step, self.max_disparity,
+                                self.feature_stride * self.input_scale)
 
     @property
     def output_sizes(self) -> list[int]:
@@ -68,6 +95,10 @@ class StereoVoxelNetConfig:
             "feature_stride": self.feature_stride,
             "latent_dim": self.latent_dim,
             "encoder_pool": list(self.encoder_pool),
+            "extractor_blocks": list(self.extractor_blocks),
+            "fc_hidden": self.fc_hidden,
+            "input_scale": self.input_scale,
+            "latent_norm": self.latent_norm,
         }
 
     @classmethod

@@ -102,7 +102,7 @@ class SparseCostVolume(nn.Module):
 class CostEncoder(nn.Module):
     """The cost volume as an L-channel image → a latent vector (B, latent_dim)."""
 
-    def __init__(self, levels: int, latent_dim: int, pool: tuple[int, int]):
+    def __init__(self, levels: int, latent_dim: int, pool: tuple[int, int], hidden: int = 512, latent_norm: bool = False):
         super().__init__()
         self.convs = nn.Sequential(
             nn.Conv2d(levels, 64, 6, 2, 2),
@@ -114,17 +114,19 @@ class CostEncoder(nn.Module):
         )
         self.pool = nn.AdaptiveAvgPool2d(pool)
         self.fc = nn.Sequential(
-            nn.Linear(256 * pool[0] * pool[1], 512),
+            nn.Linear(256 * pool[0] * pool[1], hidden),
             nn.ReLU(inplace=True),
-            nn.Linear(512, 512),
+            nn.Linear(hidden, hidden),
             nn.ReLU(inplace=True),
-            nn.Linear(512, latent_dim),
+            nn.Linear(hidden, latent_dim),
             nn.ReLU(inplace=True),
         )
+        # No affine: a learnt gain would hand the decoder's BatchNorms the scale drift back.
+        self.norm = nn.LayerNorm(latent_dim, elementwise_affine=False) if latent_norm else nn.Identity()
 
     def forward(self, cost: torch.Tensor) -> torch.Tensor:
         x = self.pool(self.convs(cost))  # (B, 256, 3, 7)
-        return self.fc(x.flatten(1))  # (B, latent)
+        return self.norm(self.fc(x.flatten(1)))  # (B, latent)
 
 
 def _up_block(cin: int, cout: int, k_up: int, pad_up: int, k_conv: int) -> nn.Sequential:
@@ -186,7 +188,7 @@ class StereoVoxelNet(nn.Module):
         super().__init__()
         self.config = config or StereoVoxelNetConfig()
         levels = self.config.levels
-        self.feature_extraction = MobileFeatureExtractor(relu_after_stem=True)
+        self.feature_extraction = MobileFeatureExtractor(relu_after_stem=True, blocks=self.config.extractor_blocks)
         self.preconv = nn.Sequential(
             conv_bn(FEATURE_CHANNELS, 128, 1),
             nn.ReLU(inplace=True),
@@ -195,14 +197,19 @@ class StereoVoxelNet(nn.Module):
             nn.Conv2d(64, PRECONV_CHANNELS, 1),
         )
         self.cost_volume = SparseCostVolume(levels)
-        self.encoder = CostEncoder(len(levels), self.config.latent_dim, self.config.encoder_pool)
+        self.encoder = CostEncoder(len(levels), self.config.latent_dim, self.config.encoder_pool,
+                                   hidden=self.config.fc_hidden, latent_norm=self.config.latent_norm)
         self.decoder = VoxelDecoder(self.config.latent_dim, self.config.output_grid, self.config.output_sizes)
         _init_weights(self)
 
     def features(self, left: torch.Tensor, right: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Both images through the shared extractor in one batch: (B, 32, H/4, W/4) each."""
+        """Both images through the shared extractor in one batch: (B, 32, H/4s, W/4s) each, s = input_scale."""
         b = left.shape[0]
-        feats = self.preconv(self.feature_extraction(torch.cat((left, right), dim=0)))
+        images = torch.cat((left, right), dim=0)  # (2B, 3, H, W)
+        scale = self.config.input_scale
+        if scale > 1:
+            images = F.avg_pool2d(images, scale, ceil_mode=True)  # (2B, 3, ⌈H/s⌉, ⌈W/s⌉)
+        feats = self.preconv(self.feature_extraction(images))
         return feats[:b], feats[b:]
 
     def forward(self, left: torch.Tensor, right: torch.Tensor, only_finest: bool = False) -> dict[int, torch.Tensor]:

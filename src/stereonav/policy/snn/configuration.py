@@ -5,7 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-from stereonav.perception.stereovoxelnet.configuration import StereoVoxelNetConfig
+from stereonav.perception.losses import PERCEPTION_LOSSES
+from stereonav.perception.stereovoxelnet.configuration import AUTHORS_EXTRACTOR_BLOCKS, StereoVoxelNetConfig
 from stereonav.policy.configuration import PolicyConfig
 
 
@@ -24,10 +25,27 @@ class SNNConfig(PolicyConfig):
     encoder_pool: tuple[int, int] = (3, 7)
     level_weights: tuple[float, ...] | None = None
     """Weights of the IoU terms, coarse → fine; None = equal, summing to 1 (the authors' 0.25 × 4)."""
+    extractor_blocks: tuple[int, int, int, int] = AUTHORS_EXTRACTOR_BLOCKS
+    """Residual blocks of the 2-D extractor's four stages (the authors': 3, 16, 3, 3; docs/training.md)."""
+    fc_hidden: int = 512
+    """Width of the cost encoder's hidden FC layers (the authors': 512)."""
+    input_scale: int = 1
+    """Perception runs on the images average-pooled by this factor (1, 2 or 4)."""
+    latent_norm: bool = False
+    """LayerNorm on the perception's latent, which keeps the decoder's BatchNorm statistics bounded."""
+    perception_loss: str = "iou"
+    """L_p: ``iou`` (the paper's multi-level soft IoU) or ``iou+bce`` (plus a positive-weighted
+    binary cross-entropy on every level, for the 1–3 % occupancy)."""
+    bce_weight: float = 1.0
+    """Weight of the BCE term of ``iou+bce`` against the IoU term."""
+    bce_pos_weight: float = 10.0
+    """Weight of an occupied voxel against a free one in the BCE term."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
         self.encoder_pool = tuple(int(v) for v in self.encoder_pool)
+        if self.perception_loss not in PERCEPTION_LOSSES:
+            raise ValueError(f"unknown perception loss {self.perception_loss!r}; choose one of {', '.join(PERCEPTION_LOSSES)}")
         if self.level_weights is not None:
             self.level_weights = tuple(float(w) for w in self.level_weights)
             n_levels = len(self.perception_config().output_sizes)
@@ -43,4 +61,8 @@ class SNNConfig(PolicyConfig):
             max_disparity=self.max_disparity,
             latent_dim=self.latent_dim,
             encoder_pool=self.encoder_pool,
+            extractor_blocks=self.extractor_blocks,
+            fc_hidden=self.fc_hidden,
+            input_scale=self.input_scale,
+            latent_norm=self.latent_norm,
         )

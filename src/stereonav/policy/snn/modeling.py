@@ -61,7 +61,9 @@ class SNNModel(NavModel):
         else:
             voxels = self.voxels(batch)  # checked before the (expensive) perception runs
             preds = self.predict_voxels(batch)
-            loss_p, logs = multilevel_iou_loss(preds, voxels, self._level_weights())
+            bce_weight = self.config.bce_weight if self.config.perception_loss == "iou+bce" else 0.0
+            loss_p, logs = multilevel_iou_loss(preds, voxels, self._level_weights(), bce_weight=bce_weight,
+                                               bce_pos_weight=self.config.bce_pos_weight)
             logs["loss_perception"] = float(loss_p.detach())
             loss = loss_p
             if stage == "joint":

@@ -1,0 +1,197 @@
+"""Score a perception's voxels against a dataset's ground truth (``stereonav perception``).
+
+For every ``frame_stride``-th frame of the chosen split it sums, over frames:
+
+* per grid level s (the network's heads, 8³ … 64³): the soft IoU ``Σ p·g / Σ (p + g − p·g)`` (the
+  training loss's, :func:`stereonav.perception.losses.soft_iou`) and the IoU of the prediction
+  thresholded at ``threshold`` against the ground truth max-pooled to s³;
+* at 64³, the precision / recall of occupied voxels within ``max_range`` metres below the robot's
+  top, of obstacle columns there, and the false-obstacle / missed rates of the columns on the
+  robot's next ``path_length`` metres of travel (:mod:`stereonav.perception.metrics`).
+
+Sources: an ``snn`` checkpoint (its heads), or ``sgbm`` (OpenCV SGBM's grid, no weights; its one
+64³ grid is max-pooled to the coarser levels). The result is ``perception.json`` and a top-view
+figure ``topview.png`` (predicted vs ground-truth obstacle columns for a few frames).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from stereonav import constants as K
+from stereonav.geometry.grid import GridSpec
+from stereonav.perception import metrics as M
+
+SOURCES = ("snn", "sgbm")
+
+
+def _load_predictor(source: str, checkpoint, camera, grid: GridSpec):
+    """→ (predict(left (B,H,W,3) u8, right) → {size: (B, s, s, s) float}, description)."""
+    import torch
+
+    if source == "sgbm":
+        from stereonav.perception.sgbm import sgbm_voxels
+
+        def predict_sgbm(left: np.ndarray, right: np.ndarray) -> dict[int, np.ndarray]:
+            return {grid.n: np.stack([sgbm_voxels(a, b, camera, grid) for a, b in zip(left, right)]).astype(np.float32)}
+
+        return predict_sgbm, "OpenCV SGBM"
+    if checkpoint is None:
+        raise ValueError("--checkpoint is needed for an snn source")
+    from stereonav.policy.checkpoint import load_checkpoint
+
+    model, config, _ = load_checkpoint(checkpoint, expected_method="snn", expected_grid=grid)
+    if (config.camera.width, config.camera.height) != (camera.width, camera.height):
+        raise ValueError(f"{checkpoint} was built for {config.camera.width}x{config.camera.height} images, "
+                         f"the dataset holds {camera.width}x{camera.height}")
+    model.eval()
+
+    def predict_snn(left: np.ndarray, right: np.ndarray) -> dict[int, np.ndarray]:
+        batch = {K.LEFT: torch.from_numpy(left), K.RIGHT: torch.from_numpy(right)}
+        with torch.inference_mode():
+            preds = model.predict_voxels(batch)
+        return {s: p.float().numpy() for s, p in preds.items()}
+
+    return predict_snn, str(checkpoint)
+
+
+def _pool(voxels: np.ndarray, n: int) -> np.ndarray:
+    """Max-pool (B, N, N, N) to (B, n, n, n)."""
+    b, big = voxels.shape[0], voxels.shape[-1]
+    k = big // n
+    return voxels.reshape(b, n, k, n, k, n, k).max(axis=(2, 4, 6))
+
+
+def evaluate_perception(data, source: str = "snn", checkpoint=None, split: str = K.VAL, frame_stride: int = 10,
+                        max_range: float = 2.0, path_length: float = 1.0, threshold: float = 0.5,
+                        batch_size: int = 8, figure_frames: int = 4, progress: bool = True) -> tuple[dict, list]:
+    """Run the source over the split's frames; → (results dict, [(left, pred64, gt64, corridor) for the figure])."""
+    from tqdm import tqdm
+
+    from stereonav.datasets.reader import DatasetReader
+    from stereonav.geometry.robot import RobotSpec
+    from stereonav.sim.builder import robot_top
+
+    if source not in SOURCES:
+        raise ValueError(f"unknown perception source {source!r}; choose one of {', '.join(SOURCES)}")
+    if frame_stride < 1:
+        raise ValueError(f"frame_stride must be ≥ 1, got {frame_stride}")
+    reader = DatasetReader(Path(data))
+    if reader.modality != "stereo":
+        raise ValueError(f"{data} is a {reader.modality!r} dataset: scoring a perception needs stereo images")
+    camera, grid, robot = reader.camera, reader.grid, RobotSpec()
+    predict, description = _load_predictor(source, checkpoint, camera, grid)
+    top = robot_top(camera, robot)
+    near = M.near_mask(grid, max_range, top)  # (n, n, n)
+    near_cols = M.column_range(grid) <= max_range  # (n, n)
+    episodes = reader.episodes(split)
+    if not episodes:
+        raise ValueError(f"{data} has no {split!r} episodes")
+    jobs = [(e, t) for e in episodes for t in range(0, e.num_frames, frame_stride)]
+    soft = {}  # size -> [Σ p·g, Σ (p + g − p·g)]
+    hard: dict[int, M.Confusion] = {}
+    near_vox, near_col, path_col = M.Confusion(), M.Confusion(), M.Confusion()
+    figure: list = []
+    pick = set(np.linspace(0, len(jobs) - 1, figure_frames).round().astype(int).tolist()) if figure_frames else set()
+    bar = tqdm(total=len(jobs), desc=f"perception {source}", disable=not progress, unit="frame")
+    for start in range(0, len(jobs), batch_size):
+        chunk = jobs[start:start + batch_size]
+        frames = [reader.frame(e, t, keys=(K.LEFT, K.RIGHT, K.VOXELS)) for e, t in chunk]
+        left = np.stack([f[K.LEFT] for f in frames])  # (B, H, W, 3)
+        right = np.stack([f[K.RIGHT] for f in frames])
+        gt = np.stack([f[K.VOXELS] for f in frames]).astype(bool)  # (B, 64, 64, 64)
+        preds = predict(left, right)
+        finest = preds[max(preds)]
+        if finest.shape[-1] != grid.n:
+            raise ValueError(f"the source's finest grid is {finest.shape[-1]}³; the metrics need {grid.n}³")
+        levels = sorted(preds) if source == "snn" else [s for s in (8, 16, 32, 64) if s <= grid.n]
+        for size in levels:
+            p = preds[size] if size in preds else _pool(finest, size)
+            g = _pool(gt, size).astype(np.float32)
+            acc = soft.setdefault(size, [0.0, 0.0])
+            acc[0] += float((p * g).sum())
+            acc[1] += float((p + g - p * g).sum())
+            hard.setdefault(size, M.Confusion()).add(p >= threshold, g > 0)
+        occ = finest >= threshold  # (B, 64, 64, 64)
+        for i, (episode, t) in enumerate(chunk):
+            near_vox.add(occ[i], gt[i], near)
+            pred_cols, gt_cols = M.obstacle_columns(occ[i], grid, top), M.obstacle_columns(gt[i], grid, top)
+            near_col.add(pred_cols, gt_cols, near_cols)
+            poses = reader.open(episode).small(K.POSE)
+            corridor = M.corridor_mask(M.path_ahead(poses, t, path_length), grid, robot.radius, camera.baseline / 2)
+            path_col.add(pred_cols, gt_cols, corridor)
+            if start + i in pick:
+                figure.append({"left": left[i], "pred": pred_cols, "gt": gt_cols, "corridor": corridor,
+                               "label": f"{episode.scene} #{episode.episode_id} t={t}"})
+        bar.update(len(chunk))
+    bar.close()
+    reader.close()
+    results = {
+        "source": source,
+        "model": description,
+        "data": str(data),
+        "split": split,
+        "frames": len(jobs),
+        "frame_stride": frame_stride,
+        "threshold": threshold,
+        "levels": {str(s): {"soft_iou": round(soft[s][0] / soft[s][1], 4) if soft[s][1] else None,
+                            "iou": _round(hard[s].iou)} for s in sorted(soft)},
+        "near": {"max_range_m": max_range, "robot_top_m": round(top, 3),
+                 "voxels": near_vox.to_dict(), "columns": near_col.to_dict()},
+        "path": {"length_m": path_length, "radius_m": robot.radius, "columns": path_col.to_dict()},
+    }
+    return results, figure
+
+
+def _round(x: float):
+    return None if math.isnan(x) else round(x, 4)
+
+
+def plot_topview(figure: list, path: Path, title: str) -> Path:
+    """One row per frame: the left image, predicted and ground-truth obstacle columns seen from above."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = len(figure)
+    fig, axes = plt.subplots(rows, 3, figsize=(10, 2.9 * rows), squeeze=False)
+    for row, item in zip(axes, figure):
+        row[0].imshow(item["left"])
+        row[0].set_title(item["label"], fontsize=8)
+        for ax, key, name in ((row[1], "pred", "predicted"), (row[2], "gt", "ground truth")):
+            # columns [x, z]: x left, z forward → show forward up, left on the left
+            img = np.flipud(np.fliplr(item[key].T.astype(float)))
+            ax.imshow(img, cmap="Greys", vmin=0, vmax=1, extent=(3.2, -3.2, 0, 6.4))
+            ax.contour(np.flipud(np.fliplr(item["corridor"].T.astype(float))), levels=[0.5], colors="tab:orange",
+                       extent=(3.2, -3.2, 6.4, 0), linewidths=1)
+            ax.set_title(f"{name} obstacles (from above)", fontsize=8)
+            ax.set_xlabel("left (m)", fontsize=7)
+            ax.set_ylabel("forward (m)", fontsize=7)
+            ax.tick_params(labelsize=6)
+        for ax in row:
+            if ax is row[0]:
+                ax.axis("off")
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp.png")
+    fig.savefig(tmp, dpi=90)
+    plt.close(fig)
+    tmp.replace(path)
+    return path
+
+
+def write_results(results: dict, out: Path) -> Path:
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "perception.json"
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(results, indent=1) + "\n")
+    tmp.replace(path)
+    return path
