@@ -18,6 +18,15 @@ DEFAULT_CASES = (("snn", "perception", 8), ("snn", "policy", 16), ("snn", "joint
 # The stereo-depth network's depth stage is left out: one training step of it at 336×188 takes
 # minutes on 2 cores (pass it in ``cases`` to measure it anyway).
 EXTRA_CASES = (("resnet", "policy", 16), ("gt-grid", "policy", 16))
+PERCEPTION_VARIANTS = {
+    "authors": {},
+    "half-res": {"input_scale": 2},
+    "slim": {"extractor_blocks": [1, 4, 1, 1], "fc_hidden": 128},
+    "slim half-res": {"extractor_blocks": [1, 4, 1, 1], "fc_hidden": 128, "input_scale": 2},
+}
+"""SNN perception designs whose training step the full run also times (docs/training.md): the
+authors' network, and the selectable cheaper ones (:class:`~stereonav.policy.snn.configuration.SNNConfig`)."""
+VARIANT_CASES = tuple(("snn", "perception", 8, name) for name in PERCEPTION_VARIANTS if name != "authors")
 
 
 def random_batch(keys, batch_size: int, width: int, height: int, grid_n: int = 64, seed: int = 0) -> dict:
@@ -52,7 +61,7 @@ def random_batch(keys, batch_size: int, width: int, height: int, grid_n: int = 6
     return out
 
 
-def _setup(method: str, stage: str, batch_size: int, amp: bool):
+def _setup(method: str, stage: str, batch_size: int, amp: bool, variant: str = "authors"):
     import torch
 
     from stereonav.configs import TrainConfig, get_preset
@@ -62,14 +71,15 @@ def _setup(method: str, stage: str, batch_size: int, amp: bool):
     from stereonav.train.trainer import make_optimizer, set_model_stage
 
     torch.manual_seed(0)  # the same initial weights for fp32 and bf16
-    model = build_training_model(method, get_preset("cpu"), CameraSpec(*RESOLUTION), GridSpec(), 64)
+    preset = get_preset("cpu").replace(model={"options": dict(PERCEPTION_VARIANTS[variant])})
+    model = build_training_model(method, preset, CameraSpec(*RESOLUTION), GridSpec(), 64)
     set_model_stage(model, stage)
     model.train()
     cfg = TrainConfig(amp=amp, batch_size=batch_size, progress=False)
     return model, cfg, make_optimizer(model, cfg)
 
 
-def measure_case(method: str, stage: str, batch_size: int, steps: int, warmup: int = 1) -> dict:
+def measure_case(method: str, stage: str, batch_size: int, steps: int, warmup: int = 1, variant: str = "authors") -> dict:
     """Median samples/s of ``steps`` optimiser steps in fp32 and in bf16, after ``warmup`` steps.
 
     The two precisions alternate step by step (fp32, bf16, fp32, ...), so that a load change on a
@@ -80,7 +90,7 @@ def measure_case(method: str, stage: str, batch_size: int, steps: int, warmup: i
     from stereonav.train.stages import stage_keys
     from stereonav.train.trainer import train_step
 
-    runs = {amp: _setup(method, stage, batch_size, amp) for amp in (False, True)}
+    runs = {amp: _setup(method, stage, batch_size, amp, variant) for amp in (False, True)}
     batch = random_batch(stage_keys(method, stage, runs[False][0]), batch_size, *RESOLUTION)
     device = torch.device("cpu")
     times: dict[bool, list[float]] = {False: [], True: []}
@@ -93,7 +103,7 @@ def measure_case(method: str, stage: str, batch_size: int, steps: int, warmup: i
                 times[amp].append(time.perf_counter() - t0)
             losses[amp].append(loss)
     fp32, bf16 = statistics.median(times[False]), statistics.median(times[True])
-    return {"method": method, "stage": stage, "batch_size": batch_size,
+    return {"method": method, "stage": stage, "batch_size": batch_size, "variant": variant,
             "fp32_samples_per_s": batch_size / fp32, "bf16_samples_per_s": batch_size / bf16,
             "speedup": fp32 / bf16, "fp32_step_s": fp32, "bf16_step_s": bf16,
             "fp32_losses": losses[False], "bf16_losses": losses[True]}
@@ -105,18 +115,21 @@ def run(quick: bool = False, cases=None, methods=None) -> dict:
 
     import torch
 
-    cases = cases or (DEFAULT_CASES if quick else DEFAULT_CASES + EXTRA_CASES)
+    cases = cases or (DEFAULT_CASES if quick else DEFAULT_CASES + VARIANT_CASES + EXTRA_CASES)
     if methods:
         cases = tuple(c for c in cases if c[0] in methods)
 
     steps = 2 if quick else 3
     rows = []
-    for method, stage, bs in cases:
-        print(f"[bench] train: {method} {stage}, batch {bs}, fp32 vs bf16 ...", file=sys.stderr, flush=True)
+    for case in cases:
+        method, stage, bs = case[:3]
+        variant = case[3] if len(case) > 3 else "authors"
+        print(f"[bench] train: {method} {stage} ({variant}), batch {bs}, fp32 vs bf16 ...", file=sys.stderr, flush=True)
         try:
-            rows.append(measure_case(method, stage, bs, steps))
+            rows.append(measure_case(method, stage, bs, steps, variant=variant))
         except (ImportError, ValueError, NotImplementedError) as exc:  # a model not built in this checkout
-            rows.append({"method": method, "stage": stage, "batch_size": bs, "error": f"{type(exc).__name__}: {exc}"})
+            rows.append({"method": method, "stage": stage, "batch_size": bs, "variant": variant,
+                         "error": f"{type(exc).__name__}: {exc}"})
     return {"resolution": list(RESOLUTION), "steps_per_case": steps, "threads": torch.get_num_threads(),
             "cases": rows}
 
@@ -127,9 +140,11 @@ def format_table(r: dict) -> str:
              f"alternating, {r['threads']} threads",
              "", "| method | stage | batch | fp32 samples/s | bf16 samples/s | bf16 speed-up |", "|---|---|---|---|---|---|"]
     for c in r["cases"]:
+        variant = c.get("variant", "authors")
+        stage = c["stage"] if variant == "authors" else f"{c['stage']} ({variant})"
         if "error" in c:
-            lines.append(f"| {c['method']} | {c['stage']} | {c['batch_size']} | — | — | unavailable: {c['error']} |")
+            lines.append(f"| {c['method']} | {stage} | {c['batch_size']} | — | — | unavailable: {c['error']} |")
             continue
-        lines.append(f"| {c['method']} | {c['stage']} | {c['batch_size']} | {c['fp32_samples_per_s']:.2f} | "
+        lines.append(f"| {c['method']} | {stage} | {c['batch_size']} | {c['fp32_samples_per_s']:.2f} | "
                      f"{c['bf16_samples_per_s']:.2f} | {c['speedup']:.2f}× |")
     return "\n".join(lines)

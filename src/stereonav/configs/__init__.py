@@ -1,4 +1,4 @@
-"""Typed configuration presets (``smoke`` / ``cpu`` / ``paper``); see DESIGN.md "Presets"."""
+"""Typed configuration presets (``smoke`` / ``cpu`` / ``paper``); see docs/training.md for what each sizes."""
 
 from stereonav.configs.presets import (
     PRESET_NAMES,

@@ -1,6 +1,6 @@
 """The ZED-like stereo camera: a rectified, level pinhole pair.
 
-Conventions (DESIGN.md): native 672×376, horizontal FOV 90°, baseline 0.12 m, optical centre
+Conventions (docs/conventions.md, docs/world.md): native 672×376, horizontal FOV 90°, baseline 0.12 m, optical centre
 0.5 m above the floor, looking along the robot's heading. The left camera is the reference;
 the rig is centred on the robot's axis, so the left camera sits ``baseline / 2`` to the left
 of the robot centre and the right camera as far to the right.

@@ -1,4 +1,4 @@
-"""The wheeled robot's shape and limits (DESIGN.md)."""
+"""The wheeled robot's shape and limits (docs/conventions.md, docs/world.md)."""
 
 from __future__ import annotations
 
