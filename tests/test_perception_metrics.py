@@ -80,8 +80,10 @@ def test_perception_command_scores_sgbm_on_a_dataset(tmp_path):
     data = write_synthetic_dataset(tmp_path / "data", episodes_per_scene=3, frames=3)
     out = tmp_path / "perc"
     assert main(["perception", "--data", str(data), "--source", "sgbm", "--split", "all", "--frame-stride", "1",
-                 "--figure-frames", "2", "--out", str(out), "--no-progress"]) == 0
+                 "--figure-frames", "2", "--sweep", "0.5", "0.9", "--out", str(out), "--no-progress"]) == 0
     res = json.loads((out / "perception.json").read_text())
+    assert set(res["sweep"]) == {"0.5", "0.9"}
+    assert res["sweep"]["0.5"]["near_columns"] == res["near"]["columns"]  # the same threshold, the same counts
     assert res["frames"] == sum(3 + i % 2 for i in range(3)) * 2
     assert set(res["levels"]) == {"8", "16", "32", "64"}
     c = res["near"]["voxels"]

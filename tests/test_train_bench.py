@@ -36,9 +36,14 @@ def test_run_measures_fp32_and_bf16_and_formats_a_table():
 
 def test_methods_filter_keeps_only_those_cases(monkeypatch):
     seen = []
-    monkeypatch.setattr(bench, "measure_case", lambda m, s, b, steps: seen.append((m, s)) or {"method": m, "stage": s})
+    monkeypatch.setattr(bench, "measure_case", lambda m, s, b, steps, variant="authors": seen.append((m, s, variant))
+                        or {"method": m, "stage": s, "batch_size": b, "variant": variant, "error": "not timed"})
     bench.run(quick=False, methods=("gt-grid",))
-    assert seen == [("gt-grid", "policy")]
+    assert seen == [("gt-grid", "policy", "authors")]
+    seen.clear()
+    r = bench.run(quick=False, methods=("snn",))  # the full run also times the selectable perception designs
+    assert [v for m, s, v in seen if s == "perception"] == list(bench.PERCEPTION_VARIANTS)
+    assert "| snn | perception (slim half-res) | 8 |" in bench.format_table(r)
 
 
 def test_bench_cli_rejects_an_unknown_method():

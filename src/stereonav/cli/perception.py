@@ -19,6 +19,8 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-range", type=float, default=2.0, help="metres: the 'near' region")
     p.add_argument("--path-length", type=float, default=1.0, help="metres of the robot's next travel: the 'path' region")
     p.add_argument("--threshold", type=float, default=0.5, help="occupied when the probability is at least this")
+    p.add_argument("--sweep", type=float, nargs="+", default=[], metavar="T",
+                   help="also score the obstacle columns at these thresholds (to choose a planner's)")
     p.add_argument("--batch-size", type=int, default=8)
     p.add_argument("--figure-frames", type=int, default=4, help="frames in topview.png (0: no figure)")
     p.add_argument("--out", type=Path, required=True, help="directory for perception.json and topview.png")
@@ -39,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         results, figure = evaluate_perception(args.data, args.source, checkpoint, args.split, args.frame_stride,
                                               args.max_range, args.path_length, args.threshold, args.batch_size,
-                                              args.figure_frames, args.progress)
+                                              args.figure_frames, args.progress, tuple(args.sweep))
     except ValueError as exc:
         raise StereoNavError(str(exc)) from exc
     path = write_results(results, args.out)
@@ -51,5 +53,9 @@ def run(args: argparse.Namespace) -> int:
     print(f"obstacle columns within {args.max_range} m: precision {near['precision']} recall {near['recall']}; "
           f"on the next {args.path_length} m of path: false-obstacle rate {on_path['false_obstacle_rate']}, "
           f"recall {on_path['recall']}")
+    for th, row in results.get("sweep", {}).items():
+        near_t, path_t = row["near_columns"], row["path_columns"]
+        print(f"  threshold {th}: near precision {near_t['precision']} recall {near_t['recall']}; "
+              f"path false-obstacle rate {path_t['false_obstacle_rate']}")
     print(f"wrote {path}")
     return 0

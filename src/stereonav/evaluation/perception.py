@@ -68,8 +68,13 @@ def _pool(voxels: np.ndarray, n: int) -> np.ndarray:
 
 def evaluate_perception(data, source: str = "snn", checkpoint=None, split: str = K.VAL, frame_stride: int = 10,
                         max_range: float = 2.0, path_length: float = 1.0, threshold: float = 0.5,
-                        batch_size: int = 8, figure_frames: int = 4, progress: bool = True) -> tuple[dict, list]:
-    """Run the source over the split's frames; → (results dict, [(left, pred64, gt64, corridor) for the figure])."""
+                        batch_size: int = 8, figure_frames: int = 4, progress: bool = True,
+                        sweep: tuple[float, ...] = ()) -> tuple[dict, list]:
+    """Run the source over the split's frames; → (results dict, [(left, pred64, gt64, corridor) for the figure]).
+
+    ``sweep``: further thresholds at which the obstacle columns are scored too (``results["sweep"]``),
+    to choose the threshold a planner maps with.
+    """
     from tqdm import tqdm
 
     from stereonav.datasets.reader import DatasetReader
@@ -95,6 +100,7 @@ def evaluate_perception(data, source: str = "snn", checkpoint=None, split: str =
     soft = {}  # size -> [Σ p·g, Σ (p + g − p·g)]
     hard: dict[int, M.Confusion] = {}
     near_vox, near_col, path_col = M.Confusion(), M.Confusion(), M.Confusion()
+    swept = {float(th): (M.Confusion(), M.Confusion()) for th in sweep}  # threshold -> (near, path) columns
     figure: list = []
     pick = set(np.linspace(0, len(jobs) - 1, figure_frames).round().astype(int).tolist()) if figure_frames else set()
     bar = tqdm(total=len(jobs), desc=f"perception {source}", disable=not progress, unit="frame")
@@ -124,6 +130,10 @@ def evaluate_perception(data, source: str = "snn", checkpoint=None, split: str =
             poses = reader.open(episode).small(K.POSE)
             corridor = M.corridor_mask(M.path_ahead(poses, t, path_length), grid, robot.radius, camera.baseline / 2)
             path_col.add(pred_cols, gt_cols, corridor)
+            for th, (near_c, path_c) in swept.items():
+                cols_th = M.obstacle_columns(finest[i] >= th, grid, top)
+                near_c.add(cols_th, gt_cols, near_cols)
+                path_c.add(cols_th, gt_cols, corridor)
             if start + i in pick:
                 figure.append({"left": left[i], "pred": pred_cols, "gt": gt_cols, "corridor": corridor,
                                "label": f"{episode.scene} #{episode.episode_id} t={t}"})
@@ -144,6 +154,9 @@ def evaluate_perception(data, source: str = "snn", checkpoint=None, split: str =
                  "voxels": near_vox.to_dict(), "columns": near_col.to_dict()},
         "path": {"length_m": path_length, "radius_m": robot.radius, "columns": path_col.to_dict()},
     }
+    if swept:
+        results["sweep"] = {str(th): {"near_columns": a.to_dict(), "path_columns": b.to_dict()}
+                            for th, (a, b) in sorted(swept.items())}
     return results, figure
 
 
