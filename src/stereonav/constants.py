@@ -27,3 +27,6 @@ METHODS = ("snn", "gt-grid", "resnet", "mono-depth", "stereo-depth", "sgbm", "ex
 PLANNER_PERCEPTIONS = ("gt", "sgbm", "snn")
 # What a policy reads besides the goal: nothing (the paper) or a path waypoint (stereonav.navigation.guidance).
 GUIDANCES = ("none", "waypoint")
+# Methods `stereonav export` can write to ONNX (sgbm's grid is OpenCV's, not a network), and the formats.
+EXPORTABLE_METHODS = ("snn", "gt-grid", "resnet", "mono-depth", "stereo-depth")
+EXPORT_FORMATS = ("onnx",)

@@ -8,7 +8,10 @@ from pathlib import Path
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    from stereonav.policy.export import EXPORTABLE, FORMATS
+    # the constants module, not stereonav.policy.export: that imports torch, and every subcommand's
+    # parser is built before any of them runs (`stereonav demo` prints its first line after it)
+    from stereonav.constants import EXPORT_FORMATS as FORMATS
+    from stereonav.constants import EXPORTABLE_METHODS as EXPORTABLE
 
     p.add_argument("--method", required=True, choices=EXPORTABLE, help="the checkpoint's method")
     p.add_argument("--checkpoint", default=None, help="the checkpoint (default for snn and gt-grid: the shipped one)")

@@ -33,13 +33,13 @@ import numpy as np
 import torch
 from torch import nn
 
-from stereonav.constants import GOAL, LEFT, RIGHT, VOXELS, WAYPOINT
+from stereonav.constants import EXPORT_FORMATS, EXPORTABLE_METHODS, GOAL, LEFT, RIGHT, VOXELS, WAYPOINT
 from stereonav.errors import CheckpointError, StereoNavError
 
 EXPORT_FORMAT = "stereonav-onnx"
 EXPORT_VERSION = 1
-EXPORTABLE = ("snn", "gt-grid", "resnet", "mono-depth", "stereo-depth")
-FORMATS = ("onnx",)
+EXPORTABLE = EXPORTABLE_METHODS
+FORMATS = EXPORT_FORMATS
 ENGINES = ("onnxruntime", "openvino")
 """What runs an export's graphs: ONNX Runtime's CPU provider, or OpenVINO's CPU plugin."""
 
