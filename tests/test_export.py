@@ -64,10 +64,19 @@ def test_snn_export_matches_pytorch_on_rendered_frames(tmp_path):
     with pytest.raises(KeyError, match="waypoint"):
         onnx_model.decide(h_o, {K.GOAL: batch[K.GOAL]})
     if importlib.util.find_spec("openvino") is not None:  # the same export under OpenVINO (.[openvino])
-        ov_model = OnnxModel(out, engine="openvino")
-        h_v, v_v = ov_model.perceive(batch)
-        assert torch.allclose(h_t, h_v, atol=1e-3) and torch.allclose(v_t, v_v, atol=1e-3)
-        assert torch.equal(ov_model.decide(h_v, batch), a_t)
+        # in a child process: OpenVINO loaded into a process that has rendered with MuJoCo's EGL
+        # (earlier tests in this one) crashes it
+        np.savez(tmp_path / "batch.npz", **{k: v.numpy() for k, v in batch.items()})
+        code = ("import sys, numpy as np, torch; from stereonav.policy.export import OnnxModel; "
+                "b = {k: torch.from_numpy(v) for k, v in np.load(sys.argv[2]).items()}; "
+                "m = OnnxModel(sys.argv[1], engine='openvino', threads=1); h, v = m.perceive(b); "
+                "np.savez(sys.argv[3], h=h.numpy(), v=v.numpy(), a=m.decide(h, b).numpy())")
+        proc = subprocess.run([sys.executable, "-c", code, str(out), str(tmp_path / "batch.npz"),
+                               str(tmp_path / "ov.npz")], capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        ov = np.load(tmp_path / "ov.npz")
+        assert np.allclose(h_t.numpy(), ov["h"], atol=1e-3) and np.allclose(v_t.numpy(), ov["v"], atol=1e-3)
+        assert np.array_equal(a_t.numpy(), ov["a"])
     with pytest.raises(ValueError, match="engine"):
         OnnxModel(out, engine="tensorrt")
 
