@@ -35,7 +35,7 @@ def test_confusion_empty_is_nan_and_null_in_json():
 
 
 def test_near_mask_keeps_columns_in_range_below_the_robot_top():
-    r = M.column_range(G4)
+    r = M.column_ranges(G4)
     assert r[2, 0] == pytest.approx(math.hypot(0.5, 0.5))
     assert r[0, 3] == pytest.approx(math.hypot(1.5, 3.5))
     mask = M.near_mask(G4, max_range=1.0, top=1.5)  # two layers have their bottom below 1.5 m

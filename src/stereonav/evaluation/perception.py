@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from stereonav import constants as K
-from stereonav.geometry.grid import GridSpec
+from stereonav.geometry.grid import GridSpec, pool_grid
 from stereonav.perception import metrics as M
 
 SOURCES = ("snn", "sgbm")
@@ -59,13 +59,6 @@ def _load_predictor(source: str, checkpoint, camera, grid: GridSpec):
     return predict_snn, str(checkpoint)
 
 
-def _pool(voxels: np.ndarray, n: int) -> np.ndarray:
-    """Max-pool (B, N, N, N) to (B, n, n, n)."""
-    b, big = voxels.shape[0], voxels.shape[-1]
-    k = big // n
-    return voxels.reshape(b, n, k, n, k, n, k).max(axis=(2, 4, 6))
-
-
 def evaluate_perception(data, source: str = "snn", checkpoint=None, split: str = K.VAL, frame_stride: int = 10,
                         max_range: float = 2.0, path_length: float = 1.0, threshold: float = 0.5,
                         batch_size: int = 8, figure_frames: int = 4, progress: bool = True,
@@ -92,7 +85,7 @@ def evaluate_perception(data, source: str = "snn", checkpoint=None, split: str =
     predict, description = _load_predictor(source, checkpoint, camera, grid)
     top = robot_top(camera, robot)
     near = M.near_mask(grid, max_range, top)  # (n, n, n)
-    near_cols = M.column_range(grid) <= max_range  # (n, n)
+    near_cols = M.column_ranges(grid) <= max_range  # (n, n)
     episodes = reader.episodes(split)
     if not episodes:
         raise ValueError(f"{data} has no {split!r} episodes")
@@ -116,8 +109,8 @@ def evaluate_perception(data, source: str = "snn", checkpoint=None, split: str =
             raise ValueError(f"the source's finest grid is {finest.shape[-1]}³; the metrics need {grid.n}³")
         levels = sorted(preds) if source == "snn" else [s for s in (8, 16, 32, 64) if s <= grid.n]
         for size in levels:
-            p = preds[size] if size in preds else _pool(finest, size)
-            g = _pool(gt, size).astype(np.float32)
+            p = preds[size] if size in preds else pool_grid(finest, size)
+            g = pool_grid(gt, size).astype(np.float32)
             acc = soft.setdefault(size, [0.0, 0.0])
             acc[0] += float((p * g).sum())
             acc[1] += float((p + g - p * g).sum())

@@ -8,7 +8,8 @@ Regions (grid axes ``[x, y, z]``: x left, y up from the floor, z forward; docs/c
 
 * **near** — voxels whose column centre lies within ``max_range`` metres (2 m) of the left camera
   in the floor plane, ``sqrt(x² + z²) ≤ max_range``, and whose bottom face is below the robot's top
-  (what the planner and the guide can collide with: :func:`stereonav.navigation.planner.obstacle_columns`).
+  (what the planner and the guide can collide with). Columns and ranges are the planner's own
+  :func:`~stereonav.navigation.planner.obstacle_columns` and :func:`~stereonav.navigation.planner.column_ranges`.
 * **path** — floor columns within the robot's radius of the robot's next ``path_length`` metres
   (1 m) of travel, taken from the recorded poses of the episode; the column is an obstacle when any
   of its voxels below the robot's top is. The expert's path avoids obstacles, so the ground truth
@@ -24,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from stereonav.geometry.grid import GridSpec
+from stereonav.navigation.planner import column_ranges, obstacle_columns  # noqa: F401 — the planner's own, re-exported
 
 
 @dataclass
@@ -85,24 +87,12 @@ def low_layers(grid: GridSpec, top: float) -> int:
     return max(1, min(grid.n, n))
 
 
-def column_range(grid: GridSpec) -> np.ndarray:
-    """(n, n) over ``[x, z]``: the floor-plane distance of each column's centre from the camera."""
-    centres = (np.arange(grid.n) + 0.5) * grid.voxel_size
-    x = grid.x_min + centres
-    return np.hypot(x[:, None], centres[None, :])
-
-
 def near_mask(grid: GridSpec, max_range: float, top: float) -> np.ndarray:
     """(n, n, n) bool: voxels of columns within ``max_range`` whose layer is below ``top``."""
     mask = np.zeros(grid.shape, dtype=bool)
-    cols = column_range(grid) <= max_range
+    cols = column_ranges(grid) <= max_range
     mask[:, : low_layers(grid, top), :] = cols[:, None, :]
     return mask
-
-
-def obstacle_columns(voxels: np.ndarray, grid: GridSpec, top: float) -> np.ndarray:
-    """(n, n) bool over ``[x, z]``: any occupied voxel of the column below ``top``."""
-    return np.asarray(voxels)[:, : low_layers(grid, top), :].any(axis=1)
 
 
 def path_ahead(poses: np.ndarray, t: int, length: float) -> np.ndarray:
