@@ -11,7 +11,7 @@ OUT=${1:?usage: reproduce_worker.sh OUT [PRESET]}
 PRESET=${2:-cpu}
 export MUJOCO_GL=${MUJOCO_GL:-egl}
 mkdir -p "$OUT/claims"
-for r in snn gt-grid gt-grid-16 gt-grid-4 sgbm resnet mono-depth stereo-depth snn-no-modular; do
+for r in $(stereonav reproduce --list-runs); do
   mkdir "$OUT/claims/$r" 2>/dev/null || continue
   echo "[worker $$] $(date +%T) claims $r"
   if ! stereonav reproduce --preset "$PRESET" --out "$OUT" --only "$r" --threads 1 --skip-cost --no-progress; then

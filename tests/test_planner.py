@@ -261,7 +261,7 @@ def test_make_agent_builds_the_planner_per_perception_and_refuses_bad_combinatio
 
     gt = make_agent("planner")
     assert isinstance(gt, PlannerAgent) and gt.needs == ("voxels",) and not gt.privileged
-    assert make_agent("planner", perception="sgbm", resolution=(168, 94)).resolution == (168, 94)
+    assert make_agent("planner", perception="sgbm", camera=CameraSpec(168, 94)).camera.resolution == (168, 94)
     assert make_agent("planner", perception="sgbm").needs == ()
     assert planner_row("sgbm") == "planner-sgbm"
     with pytest.raises(StereoNavError, match="unknown planner perception"):

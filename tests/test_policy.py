@@ -9,7 +9,7 @@ import torch
 from stereonav.constants import ACTION, DEPTH, GOAL, LEFT, RIGHT, VOXELS
 from stereonav.errors import CheckpointError
 from stereonav.geometry import CameraSpec, GridSpec
-from stereonav.policy import LEARNED_METHODS, build_model
+from stereonav.policy import build_model, learned_methods
 from stereonav.policy.agent import LearnedAgent
 from stereonav.policy.checkpoint import load_checkpoint, save_checkpoint
 from stereonav.policy.modules import ObstacleEncoder, PolicyModule
@@ -55,7 +55,7 @@ def test_policy_module_shapes_and_signed_turn_rate():
     assert len(bns) == 3 and len([m for m in policy.head.modules() if isinstance(m, torch.nn.Linear)]) == 4
 
 
-@pytest.mark.parametrize("method", LEARNED_METHODS)
+@pytest.mark.parametrize("method", learned_methods())
 def test_every_method_trains_each_stage_and_predicts(method):
     torch.manual_seed(0)
     small = {"snn": {"policy_grid": 4}, "stereo-depth": {"max_disparity": 16}}.get(method, {})

@@ -217,7 +217,7 @@ def test_a_guided_policy_on_scenes_without_a_map_is_refused_before_writing(data,
 
 
 def test_bf16_is_native_only_with_amx_or_avx512_bf16(tmp_path):
-    from stereonav.cli.train import cpu_has_native_bf16
+    from stereonav.cpu import has_native_bf16 as cpu_has_native_bf16
 
     info = tmp_path / "cpuinfo"
     info.write_text("processor : 0\nflags : fpu sse2 avx2 fma\n")

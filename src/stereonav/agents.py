@@ -15,11 +15,17 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from stereonav.geometry.camera import CameraSpec
+
 
 @runtime_checkable
 class Agent(Protocol):
     privileged: bool
     """If True the caller adds the scene's global ``OccupancyMap`` as ``info["occupancy_map"]`` at reset."""
+    needs: tuple[str, ...]
+    """Observations the environment must render besides the stereo pair and the goal (``VOXELS``, ``DEPTH``)."""
+    camera: CameraSpec | None
+    """The camera it was built for; None for an agent that reads no images (the expert)."""
 
     def reset(self, info: dict[str, Any]) -> None: ...
 

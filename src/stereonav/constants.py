@@ -21,12 +21,11 @@ NOVEL = "novel"
 TRAIN = "train"
 VAL = "val"
 
-METHODS = ("snn", "gt-grid", "resnet", "mono-depth", "stereo-depth", "sgbm", "expert", "planner")
+# The methods themselves are registered in stereonav.methods (one module each).
 # ``planner`` is the classical reference (no learning) on one of these voxel sources; its results
 # are recorded and reported as ``planner-<source>`` (stereonav.navigation.planner_agent).
 PLANNER_PERCEPTIONS = ("gt", "sgbm", "snn")
 # What a policy reads besides the goal: nothing (the paper) or a path waypoint (stereonav.navigation.guidance).
 GUIDANCES = ("none", "waypoint")
-# Methods `stereonav export` can write to ONNX (sgbm's grid is OpenCV's, not a network), and the formats.
-EXPORTABLE_METHODS = ("snn", "gt-grid", "resnet", "mono-depth", "stereo-depth")
+# The formats `stereonav export` writes (which methods it can export: MethodSpec.exportable).
 EXPORT_FORMATS = ("onnx",)

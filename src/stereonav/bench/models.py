@@ -22,8 +22,10 @@ import torch
 
 from stereonav.constants import ACTION, DEPTH, GOAL, LEFT, RIGHT, VOXELS, WAYPOINT
 from stereonav.geometry.camera import CameraSpec
+from stereonav.geometry.grid import POLICY_GRID_SIZES
+from stereonav.methods import learned_methods
 
-METHODS = ("resnet", "mono-depth", "stereo-depth", "snn", "sgbm", "gt-grid")
+METHODS = learned_methods()
 PAPER_TABLE = {  # paper Table III: MACs, params (at 672×376 on an RTX 4070)
     "resnet": {"macs_g": 1.82, "params_m": 11.35},
     "mono-depth": {"macs_g": 91.38, "params_m": 35.52, "note": "Depth Anything"},
@@ -80,7 +82,7 @@ def count_macs(model, batch: dict) -> float:
         return float(analysis.total())
 
 
-def grid_size_cost(camera: CameraSpec, sizes=(64, 16, 4)) -> dict[int, dict[str, int]]:
+def grid_size_cost(camera: CameraSpec, sizes=POLICY_GRID_SIZES) -> dict[int, dict[str, int]]:
     """``{n: {"params", "macs"}}`` of the whole SNN built on an n³ grid (the columns of paper Table IV).
 
     The grid-size ablation runs on ground-truth grids, but the paper's MACs / Params there are

@@ -19,7 +19,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=Path("stereonav_demo"), help="output directory")
     p.add_argument("--scenes", nargs="+", default=list(DEFAULT_SCENES), help="scenes to drive in (novel by default)")
     p.add_argument("--episodes-per-scene", type=int, default=1, help="fixed episodes per scene")
-    p.add_argument("--method", choices=("snn", "gt-grid"), default="snn",
+    from stereonav.evaluation.agents import shipped_methods
+
+    p.add_argument("--method", choices=shipped_methods(), default="snn",
                    help="snn: StereoVoxelNet from the stereo pair; gt-grid: the policy on ground-truth voxels "
                         "(the upper bound, simulation only)")
     p.add_argument("--checkpoint", default=None, help="a checkpoint of --method (default: the one shipped in the package)")
@@ -160,7 +162,7 @@ def run(args: argparse.Namespace) -> int:
     from stereonav.sim.world import World
 
     agent = make_agent(args.method, args.checkpoint)
-    gt = args.method == "gt-grid"
+    gt = K.VOXELS in agent.needs  # an agent on ground-truth voxels (simulation only)
     camera = agent.camera
     period = float(getattr(agent.robot, "control_period", 0.2))
     args.out.mkdir(parents=True, exist_ok=True)

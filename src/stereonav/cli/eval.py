@@ -7,11 +7,12 @@ import json
 import sys
 from pathlib import Path
 
-from stereonav.constants import METHODS, PLANNER_PERCEPTIONS
+from stereonav.constants import PLANNER_PERCEPTIONS
+from stereonav.methods import get_method, method_names
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--method", required=True, choices=METHODS, help="which agent to evaluate")
+    p.add_argument("--method", required=True, choices=method_names(), help="which agent to evaluate")
     p.add_argument("--checkpoint", default=None, help="model checkpoint (default for snn: the one shipped in the package)")
     p.add_argument("--perception", choices=PLANNER_PERCEPTIONS, default=None,
                    help="planner only: where its voxels come from (default gt): gt = ground-truth voxels, sgbm = "
@@ -64,16 +65,21 @@ def run(args: argparse.Namespace) -> int:
         scenes = validation_scenes()
     else:
         scenes = resolve_scenes(args.scenes)
-    agent = make_agent(args.method, args.checkpoint, tuple(args.resolution) if args.resolution else None,
+    from stereonav.geometry.camera import CameraSpec
+
+    agent = make_agent(args.method, args.checkpoint, CameraSpec(*args.resolution) if args.resolution else None,
                        perception=args.perception,
                        odometry_noise=tuple(args.odometry_noise) if args.odometry_noise else None,
                        runtime=args.runtime)
-    resolution = tuple(args.resolution) if args.resolution else tuple(getattr(agent, "resolution", (336, 188)))
+    camera = agent.camera or CameraSpec()
+    if args.resolution and tuple(args.resolution) != camera.resolution:
+        raise StereoNavError(f"--resolution {args.resolution[0]} {args.resolution[1]}: the {args.method} checkpoint "
+                             f"was trained at {camera.width}x{camera.height}")
+    resolution = camera.resolution
+    spec = get_method(args.method)
     row = args.method
-    if args.method == "planner":
-        from stereonav.navigation.planner_agent import planner_row
-
-        row = planner_row(args.perception or "gt")  # one report row per perception source
+    if spec.perceptions:  # one report row per voxel source: planner-gt, planner-sgbm, ...
+        row = f"{args.method}-{args.perception or spec.perceptions[0]}"
     records = evaluate(
         lambda: agent, row, scenes, args.episodes_per_scene, args.out, resolution=resolution,
         progress=not args.no_progress and not args.json,
@@ -82,8 +88,8 @@ def run(args: argparse.Namespace) -> int:
     records = [r for r in records if r["scene"] in scenes]
     summary = summarize(records)
     summary["method"] = row
-    if args.method == "planner":
-        summary["perception"] = args.perception or "gt"
+    if spec.perceptions:
+        summary["perception"] = args.perception or spec.perceptions[0]
     summary["checkpoint"] = str(args.checkpoint) if args.checkpoint else None
     summary["resolution"] = list(resolution)
     summary["collisions"] = args.collisions

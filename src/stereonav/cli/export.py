@@ -8,10 +8,12 @@ from pathlib import Path
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    # the constants module, not stereonav.policy.export: that imports torch, and every subcommand's
-    # parser is built before any of them runs (`stereonav demo` prints its first line after it)
+    # the constants and the registry, not stereonav.policy.export: that imports torch, and every
+    # subcommand's parser is built before any of them runs (`stereonav demo` prints its first line after it)
     from stereonav.constants import EXPORT_FORMATS as FORMATS
-    from stereonav.constants import EXPORTABLE_METHODS as EXPORTABLE
+    from stereonav.methods import method_names
+
+    EXPORTABLE = method_names(lambda m: m.exportable)
 
     p.add_argument("--method", required=True, choices=EXPORTABLE, help="the checkpoint's method")
     p.add_argument("--checkpoint", default=None, help="the checkpoint (default for snn and gt-grid: the shipped one)")
@@ -32,10 +34,12 @@ def parity_frames(model, method: str, scene: str, n: int) -> list[dict]:
     from stereonav.envs.episodes import load_episodes
     from stereonav.expert import ExpertAgent
     from stereonav.geometry.frames import goal_in_robot_frame
+    from stereonav.methods import get_method
 
     cfg = model.config
     guided = getattr(cfg, "guidance", "none") == "waypoint"
-    env = PointNavEnv(scene, resolution=cfg.camera.resolution, with_voxels=method == "gt-grid", max_steps=10 * n)
+    with_voxels = K.VOXELS in get_method(method).observes
+    env = PointNavEnv(scene, resolution=cfg.camera.resolution, with_voxels=with_voxels, max_steps=10 * n)
     frames = []
     try:
         episode = load_episodes(scene)[0]

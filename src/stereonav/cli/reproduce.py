@@ -7,13 +7,20 @@ from pathlib import Path
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--preset", choices=("smoke", "cpu", "paper"), default="cpu", help="size of the reproduction")
-    p.add_argument("--out", type=Path, required=True, help="output directory; re-run the same command to resume")
+    from stereonav.configs.presets import PRESET_NAMES
+    from stereonav.methods import reproduction_runs
+
+    runs = reproduction_runs()
+    trained = ", ".join(r.name for r in runs if r.trained)
+    evaluated = ", ".join(r.name for r in runs if not r.trained)
+    p.add_argument("--preset", choices=PRESET_NAMES, default="cpu", help="size of the reproduction")
+    p.add_argument("--out", type=Path, default=None, help="output directory; re-run the same command to resume")
     p.add_argument("--workers", type=int, default=2, help="collection worker processes")
     p.add_argument("--only", nargs="+", default=None, metavar="RUN",
-                   help="train/evaluate only these runs (snn, gt-grid, resnet, mono-depth, stereo-depth, sgbm, "
-                        "snn-no-modular, gt-grid-16, gt-grid-4, gt-grid-paper-recipe; planner-gt, planner-sgbm, planner-snn: the "
-                        "classical planner, evaluated only, planner-snn on the snn run's model)")
+                   help=f"train/evaluate only these runs ({trained}; {evaluated}: evaluated only, "
+                        "planner-snn on the snn run's model)")
+    p.add_argument("--list-runs", action="store_true",
+                   help="print the names of the runs to train, one a line, and exit (scripts/reproduce_worker.sh)")
     p.add_argument("--threads", type=int, default=None,
                    help="torch threads per process (speed only; 1 when two reproductions share the cores)")
     from stereonav.configs.recipes import DEFAULT_RECIPE, RECIPE_NAMES
@@ -29,17 +36,24 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from stereonav.errors import StereoNavError
-    from stereonav.evaluation.reproduce import RUNS, reproduce
+    from stereonav.evaluation.reproduce import reproduce
+    from stereonav.methods import reproduction_runs
 
+    all_runs = reproduction_runs()
+    if args.list_runs:
+        print("\n".join(r.name for r in all_runs if r.trained))
+        return 0
+    if args.out is None:
+        raise StereoNavError("--out is required")
     if args.threads is not None and args.threads < 1:
         raise StereoNavError("--threads must be at least 1")
-    runs = RUNS
+    runs = all_runs
     if args.only:
-        known = {r.name for r in RUNS}
+        known = {r.name for r in all_runs}
         bad = [n for n in args.only if n not in known]
         if bad:
             raise StereoNavError(f"unknown run(s) {', '.join(bad)}; choose from {', '.join(sorted(known))}")
-        runs = tuple(r for r in RUNS if r.name in args.only)
+        runs = tuple(r for r in all_runs if r.name in args.only)
     paths = reproduce(args.preset, args.out, runs=runs, workers=args.workers, progress=not args.no_progress,
                       skip_cost=args.skip_cost, threads=args.threads, recipe=args.recipe, seeds=args.seeds)
     print(f"report written: {paths.get('report')}")

@@ -33,9 +33,9 @@ def _key_value(text: str) -> tuple[str, object]:
 def configure(p: argparse.ArgumentParser) -> None:
     from stereonav.configs.presets import PRESET_NAMES  # light: dataclasses only
 
-    p.add_argument("--method", required=True,
-                   choices=("snn", "gt-grid", "resnet", "mono-depth", "stereo-depth", "sgbm"),
-                   help="what to train")
+    from stereonav.methods import learned_methods
+
+    p.add_argument("--method", required=True, choices=learned_methods(), help="what to train")
     p.add_argument("--data", required=True, help="dataset directory (from `stereonav collect`)")
     from stereonav.configs.recipes import DEFAULT_RECIPE, RECIPE_NAMES
 
@@ -47,8 +47,10 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--resume", action="store_true", help="continue the run in --out exactly where it stopped")
     p.add_argument("--no-modular", dest="modular", action="store_false",
                    help="snn ablation: only the joint stage, from scratch")
-    p.add_argument("--grid", type=int, default=64, choices=(64, 16, 4),
-                   help="snn grid-size ablation: the policy on ground-truth grids of this size")
+    from stereonav.geometry.grid import POLICY_GRID_SIZES
+
+    p.add_argument("--grid", type=int, default=64, choices=POLICY_GRID_SIZES,
+                   help="grid-size ablation (snn, gt-grid): the policy on grids of this size")
     p.add_argument("--epochs", type=_stage_epochs, action="append", default=[], metavar="STAGE=N",
                    help="override a stage's epoch count (perception, policy, joint, depth); repeatable")
     p.add_argument("--batch-size", type=int, default=None, help="global batch size (default: the preset's)")
@@ -90,6 +92,7 @@ def configure(p: argparse.ArgumentParser) -> None:
 def resolve_preset(args: argparse.Namespace):
     """The preset with the command line's overrides applied (what config.json records)."""
     from stereonav.configs import get_preset
+    from stereonav.cpu import has_native_bf16
 
     preset = get_preset(args.preset)
     train: dict = {}
@@ -109,7 +112,7 @@ def resolve_preset(args: argparse.Namespace):
             train[name] = getattr(args, arg)
     if not args.progress:
         train["progress"] = False
-    if args.amp is None and preset.train.amp and _runs_on_cpu(args.device) and not cpu_has_native_bf16():
+    if args.amp is None and preset.train.amp and _runs_on_cpu(args.device) and not has_native_bf16():
         train["amp"] = False
         print("stereonav train: bf16 off: this CPU has neither AMX-BF16 nor AVX512-BF16, so bf16 autocast is "
               "emulated and slower than fp32 (docs/training.md); --amp forces it", file=sys.stderr)
@@ -124,16 +127,6 @@ def resolve_preset(args: argparse.Namespace):
 
     preset = preset.replace(model={"grid_n": args.grid})
     return apply_recipe(preset, args.method, args.recipe, train_overrides=train, model_overrides=options)
-
-
-def cpu_has_native_bf16(cpuinfo: str = "/proc/cpuinfo") -> bool:
-    """True when the CPU flags name AMX-BF16 or AVX512-BF16, the instructions bf16 autocast needs to pay off."""
-    try:
-        with open(cpuinfo) as f:
-            flags = next((line for line in f if line.startswith("flags")), "")
-    except OSError:
-        return True  # unknown: keep the preset's choice
-    return bool({"amx_bf16", "avx512_bf16"} & set(flags.split()))
 
 
 def _runs_on_cpu(device: str) -> bool:

@@ -19,8 +19,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-GRID_METHODS = ("gt-grid",)
-"""Methods whose policy reads ground-truth grids at training and inference (no images)."""
+from stereonav.methods import method_names
+
+def grid_methods() -> tuple[str, ...]:
+    """Methods whose policy reads ground-truth grids at training and inference (no images)."""
+    return method_names(lambda m: m.ground_truth_grid)
 
 
 @dataclass(frozen=True)
@@ -30,9 +33,9 @@ class PolicyRecipe:
     model: dict = field(default_factory=dict)
     """Model config fields for every method (``head``, ``norm``, ...)."""
     grid_model: dict = field(default_factory=dict)
-    """Model config fields for :data:`GRID_METHODS` only (e.g. ``memory``, which fuses ground-truth grids)."""
+    """Model config fields for :func:`grid_methods` only (e.g. ``memory``, which fuses ground-truth grids)."""
     grid_train: dict = field(default_factory=dict)
-    """TrainConfig fields for :data:`GRID_METHODS` only, per preset name (the ``smoke`` preset, sized for
+    """TrainConfig fields for :func:`grid_methods` only, per preset name (the ``smoke`` preset, sized for
     tests, keeps its own)."""
 
 
@@ -63,7 +66,7 @@ def apply_recipe(preset, method: str, recipe: str | PolicyRecipe, train_override
                  model_overrides: dict | None = None):
     """``preset`` with ``recipe`` applied for ``method``; the explicit overrides win over the recipe."""
     recipe = get_recipe(recipe) if isinstance(recipe, str) else recipe
-    grid = method in GRID_METHODS
+    grid = method in grid_methods()
     options = {**recipe.model, **(recipe.grid_model if grid else {}), **preset.model.options, **(model_overrides or {})}
     train = {**(recipe.grid_train.get(preset.name, {}) if grid else {}), **(train_overrides or {})}
     return preset.replace(train=train, model=dict(options=options), recipe=recipe.name)

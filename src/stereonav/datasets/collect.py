@@ -572,10 +572,11 @@ def collect(
             raise StereoNavError(f"--dagger {config.dagger_checkpoint}: the model sees {seen} images, "
                                  f"the dataset is {tuple(config.resolution)}")
         if config.modality == S.GRID:
-            from stereonav.train.stages import TRAINABLE_METHODS, method_keys
+            from stereonav.methods import get_method, learned_methods
 
             method = ckpt.get("method")
-            needs = [k for k in (method_keys(method) if method in TRAINABLE_METHODS else ()) if k in S.IMAGE_KEYS]
+            observes = get_method(method).observes if method in learned_methods() else ()
+            needs = [k for k in observes if k in S.IMAGE_KEYS]
             if needs:  # the model drives from images the image-free workers do not render
                 raise StereoNavError(f"--dagger {config.dagger_checkpoint}: a {method!r} model drives from "
                                      f"{', '.join(needs)} images; this is an image-free (--modality grid) dataset")

@@ -30,7 +30,7 @@ from stereonav import constants as K
 from stereonav.envs.episode import Episode
 from stereonav.geometry.camera import CameraSpec
 from stereonav.geometry.frames import goal_in_robot_frame
-from stereonav.geometry.grid import GridSpec, pool_grid, voxelize_depth
+from stereonav.geometry.grid import POLICY_GRID_SIZES, GridSpec, pool_grid, voxelize_depth
 from stereonav.geometry.robot import RobotSpec, integrate_unicycle
 
 SUCCESS_RADIUS = 0.36  # Habitat challenge: 2 × robot radius
@@ -63,8 +63,8 @@ class PointNavEnv(gym.Env):
         self.camera = CameraSpec(*resolution)
         self.robot = RobotSpec(control_period=control_period)
         self.grid = GridSpec()
-        if grid_n not in (64, 16, 4):
-            raise ValueError(f"grid_n must be 64, 16 or 4, got {grid_n}")
+        if grid_n not in POLICY_GRID_SIZES:
+            raise ValueError(f"grid_n must be one of {POLICY_GRID_SIZES}, got {grid_n}")
         self.grid_n = grid_n
         if not rgb and not (with_depth or with_voxels):
             raise ValueError("rgb=False leaves nothing to observe but the goal: ask for depth or voxels")

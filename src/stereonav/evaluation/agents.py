@@ -6,21 +6,23 @@ from importlib import resources
 from pathlib import Path
 
 from stereonav.agents import Agent
-from stereonav.constants import VOXELS
+from stereonav.geometry.camera import CameraSpec
 from stereonav.errors import CheckpointError
+from stereonav.methods import get_method, method_names, resolve
 
-SHIPPED_SNN = "snn_cpu.pt"
-SHIPPED = {"snn": SHIPPED_SNN, "gt-grid": "gt_grid_cpu.pt"}
-"""The checkpoints inside the package: SNN (the paper's method) and the ground-truth-grid policy
-of the default recipe (docs/policy.md), which needs ground-truth voxels, so simulation only."""
+def shipped_methods() -> tuple[str, ...]:
+    """Methods with a checkpoint inside the package (``MethodSpec.shipped``): SNN, the paper's method,
+    and the ground-truth-grid policy of the default recipe (docs/policy.md), simulation only."""
+    return method_names(lambda m: m.shipped is not None)
 
 
 def shipped_checkpoint(method: str = "snn") -> Path:
-    """The checkpoint inside the package for ``method`` (:data:`SHIPPED`)."""
-    if method not in SHIPPED:
-        raise CheckpointError(f"no checkpoint ships for method {method!r} (only {', '.join(SHIPPED)}): "
+    """The checkpoint inside the package for ``method``."""
+    spec = get_method(method) if method in method_names() else None
+    if spec is None or spec.shipped is None:
+        raise CheckpointError(f"no checkpoint ships for method {method!r} (only {', '.join(shipped_methods())}): "
                               "pass --checkpoint PATH")
-    path = Path(str(resources.files("stereonav") / "assets" / "checkpoints" / SHIPPED[method]))
+    path = Path(str(resources.files("stereonav") / "assets" / "checkpoints" / spec.shipped))
     if not path.is_file():
         raise CheckpointError(f"the shipped {method} checkpoint is missing ({path}); pass --checkpoint PATH")
     return path
@@ -31,10 +33,15 @@ RUNTIMES = ("torch", "onnx", "openvino")
 under ONNX Runtime or OpenVINO (fp32)."""
 
 
-def make_agent(method: str, checkpoint: str | Path | None = None, resolution: tuple[int, int] | None = None,
+def make_agent(method: str, checkpoint: str | Path | None = None, camera: CameraSpec | None = None,
                perception: str | None = None, odometry_noise: tuple[float, float] | None = None,
                runtime: str = "torch") -> Agent:
-    """``perception`` (``gt`` | ``sgbm`` | ``snn``, default ``gt``) picks the planner's voxels; other methods take none.
+    """The agent of any registered method (:mod:`stereonav.methods`).
+
+    ``camera``: the sensor of a method that has no checkpoint to bring its own (the planner on
+    ground truth or SGBM; default ``CameraSpec()``); a learned model runs with its checkpoint's.
+    ``perception`` (one of the method's ``perceptions``: the planner's ``gt`` | ``sgbm`` | ``snn``,
+    default ``gt``) picks the voxels of a method that takes a source; other methods take none.
 
     ``odometry_noise = (σ_t, σ_r)``: drift of the wheel odometry that the planner and the
     waypoint-guided policies map with (:class:`~stereonav.navigation.planner_agent.WheelOdometry`);
@@ -45,23 +52,19 @@ def make_agent(method: str, checkpoint: str | Path | None = None, resolution: tu
     """
     from stereonav.errors import StereoNavError
 
+    if method not in method_names():
+        raise StereoNavError(f"unknown method {method!r}; choose one of {', '.join(method_names())}")
+    spec = get_method(method)
     if odometry_noise is not None and (len(odometry_noise) != 2 or min(odometry_noise) < 0):
         raise StereoNavError(f"--odometry-noise takes two standard deviations >= 0, got {list(odometry_noise)}")
-    if method == "planner":
-        from stereonav.navigation.planner_agent import PERCEPTION_DEFAULTS, PlannerConfig, make_planner_agent
-
-        config = None
-        if odometry_noise is not None:
-            config = PlannerConfig(**PERCEPTION_DEFAULTS[perception or "gt"], odometry_noise=tuple(odometry_noise))
-        return make_planner_agent(perception or "gt", checkpoint, resolution, config=config)
-    if perception is not None:
-        raise StereoNavError(f"--perception is for the planner only; {method!r} perceives as it was trained")
-    if method == "expert":
-        if odometry_noise is not None:
-            raise StereoNavError("the expert reads the true pose: --odometry-noise is for the planner and guided policies")
-        from stereonav.expert import ExpertAgent
-
-        return ExpertAgent()
+    if perception is not None and perception not in spec.perceptions:
+        takers = method_names(lambda m: bool(m.perceptions))
+        raise StereoNavError(f"--perception is for {', '.join(takers)} only; {method!r} perceives as it was trained"
+                             if not spec.perceptions else
+                             f"unknown {method} perception {perception!r}; choose from {', '.join(spec.perceptions)}")
+    if not spec.learned:
+        factory = resolve(spec.agent)
+        return factory(checkpoint=checkpoint, camera=camera, perception=perception, odometry_noise=odometry_noise)
     from stereonav.policy.agent import LearnedAgent
     from stereonav.policy.checkpoint import load_checkpoint
 
@@ -82,12 +85,7 @@ def make_agent(method: str, checkpoint: str | Path | None = None, resolution: tu
                              "is for the planner and guided policies")
     # the ONNX runtimes run the export as it is (fp32); torch gets the optimised copy (bf16 where faster)
     onnx = runtime != "torch"
-    agent = LearnedAgent(model, model.config.camera, model.config.grid, optimize=not onnx,
-                         bf16=False if onnx else None, odometry_noise=odometry_noise)
-    # what the evaluation loop must render for it (the gt-grid upper bound reads ground-truth voxels)
-    agent.needs = (VOXELS,) if agent.needs_voxels else ()
-    agent.resolution = model.config.camera.resolution
-    return agent
+    return LearnedAgent(model, optimize=not onnx, bf16=False if onnx else None, odometry_noise=odometry_noise)
 
 
 def _onnx_model(method: str, path: Path, engine: str = "onnxruntime"):

@@ -18,17 +18,17 @@ underline marks disagree with its own numbers (e.g. Beechwood_0_int NE: SNN 3.74
 but DA 6.07 is underlined; Benevolence_0_int NE: SNN 0.32 beats the underlined DA 0.38). The
 marks are not transcribed; the report recomputes them for our numbers with one consistent rule.
 
-Every number is keyed by *our* method names (``stereonav.constants.METHODS``).
+Every number is keyed by *our* method names (:mod:`stereonav.methods`).
 """
 
 from __future__ import annotations
 
 from types import MappingProxyType
 
-# Our method key -> the paper's column label.
-PAPER_LABELS = MappingProxyType(
-    {"resnet": "RN", "mono-depth": "DA", "stereo-depth": "MS", "snn": "SNN", "gt-grid": "GT"}
-)
+from stereonav.methods import all_methods
+
+# Our method key -> the paper's column label (each method's ``paper_label``).
+PAPER_LABELS = MappingProxyType({m.name: m.paper_label for m in all_methods() if m.paper_label})
 
 # Column order of Table I (our keys).
 PAPER_METHODS: tuple[str, ...] = ("resnet", "mono-depth", "stereo-depth", "snn", "gt-grid")

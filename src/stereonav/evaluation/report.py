@@ -37,6 +37,8 @@ from typing import Any
 import numpy as np
 
 from stereonav.evaluation import paper as P
+from stereonav.geometry.grid import POLICY_GRID_SIZES
+from stereonav.methods import report_rows
 from stereonav.evaluation.metrics import DIFFICULTY_BUCKETS, aggregate, aggregate_by_difficulty  # the one definition
 
 SPLITS: tuple[str, ...] = ("seen", "novel", "all")
@@ -45,34 +47,13 @@ LOWER_IS_BETTER = frozenset({"NE"})
 METRIC_TITLES = {"SR": "Success rate", "SPL": "SPL", "NE": "Navigation error"}
 METRIC_UNITS = {"SR": "fraction", "SPL": "fraction", "NE": "m"}
 
-# Column order of the per-scene table: the paper's RN, DA, MS, then SGBM, SNN; references last.
-METHOD_ORDER: tuple[str, ...] = ("resnet", "mono-depth", "stereo-depth", "sgbm", "snn", "planner-sgbm", "planner-snn")
-REFERENCE_METHODS: tuple[str, ...] = ("gt-grid", "planner-gt", "expert")
-"""Privileged methods: listed for reference, never bolded (GT Grid and Planner (GT) see ground-truth voxels)."""
-METHOD_LABELS: dict[str, str] = {
-    "resnet": "RN",
-    "mono-depth": "DA",
-    "stereo-depth": "MS",
-    "sgbm": "SGBM",
-    "snn": "SNN",
-    "gt-grid": "GT",
-    "expert": "Expert",
-    "planner-gt": "Planner (GT)",
-    "planner-sgbm": "Planner (SGBM)",
-    "planner-snn": "Planner (SNN)",
-}
-METHOD_COLORS: dict[str, str] = {
-    "resnet": "#1f77b4",
-    "mono-depth": "#ff7f0e",
-    "stereo-depth": "#9467bd",
-    "sgbm": "#8c564b",
-    "snn": "#d62728",
-    "gt-grid": "#7f7f7f",
-    "expert": "#bcbd22",
-    "planner-gt": "#2ca02c",
-    "planner-sgbm": "#98df8a",
-    "planner-snn": "#ff9896",
-}
+# Column order, labels and colours come from the method registry (stereonav.methods, each
+# MethodSpec.rows): the paper's RN, DA, MS, then SGBM, SNN and the planners; the privileged
+# references (GT Grid and Planner (GT) see ground-truth voxels) last, never bolded.
+
+
+def _rows() -> dict:
+    return {r.name: r for r in report_rows()}
 _EXTRA_COLORS = ("#17becf", "#e377c2", "#aec7e8", "#ffbb78", "#c5b0d5")
 
 REQUIRED_KEYS: tuple[str, ...] = ("scene", "split", "success", "spl", "navigation_error")
@@ -151,18 +132,21 @@ def load_results(source: str | Path | Mapping[str, Iterable[Mapping]] | Iterable
 def order_methods(methods: Iterable[str]) -> list[str]:
     """Table column order: RN, DA, MS, SGBM, SNN, any other method (sorted), then the references."""
     methods = list(dict.fromkeys(methods))
-    known = [m for m in METHOD_ORDER if m in methods]
-    refs = [m for m in REFERENCE_METHODS if m in methods]
+    rows = _rows()
+    known = [m for m, r in rows.items() if not r.reference and m in methods]
+    refs = [m for m, r in rows.items() if r.reference and m in methods]
     others = sorted(m for m in methods if m not in known and m not in refs)
     return known + others + refs
 
 
 def method_label(method: str) -> str:
-    return METHOD_LABELS.get(method, method)
+    row = _rows().get(method)
+    return row.label if row else method
 
 
 def is_comparable(method: str) -> bool:
-    return method not in REFERENCE_METHODS
+    row = _rows().get(method)
+    return not (row and row.reference)
 
 
 def _natural_key(name: str):
@@ -438,7 +422,8 @@ def _new_figure(figsize):
 
 def _method_colors(methods: Sequence[str]) -> dict[str, str]:
     extra = iter(_EXTRA_COLORS * 4)
-    return {m: METHOD_COLORS.get(m) or next(extra) for m in methods}
+    rows = _rows()
+    return {m: rows[m].color if m in rows else next(extra) for m in methods}
 
 
 def plot_bars(summaries: Mapping[str, dict], path: Path, paper_compare: bool = True) -> Path:
@@ -706,7 +691,7 @@ def ablation_results(ablations: Mapping | None, results: MethodRecords) -> dict:
     grid.setdefault(64, results.get("gt-grid"))
     return {
         "modular": {k: _ablation_entry(modular.get(k)) for k in ("with", "without")},
-        "grid_size": {n: _ablation_entry(grid.get(n)) for n in sorted(set(grid) | {64, 16, 4}, reverse=True)},
+        "grid_size": {n: _ablation_entry(grid.get(n)) for n in sorted(set(grid) | set(POLICY_GRID_SIZES), reverse=True)},
     }
 
 

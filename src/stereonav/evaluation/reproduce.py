@@ -20,62 +20,31 @@ import dataclasses
 import json
 import sys
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
-
-@dataclass(frozen=True)
-class Run:
-    """One trained agent of the reproduction."""
-
-    name: str
-    """Directory name under train/ and eval/ (and the method label in the report)."""
-    method: str
-    """The METHOD trained."""
-    modular: bool = True
-    grid_n: int = 64
-    report_as: str | None = None
-    """Method name in the main table, or None for an ablation-only run."""
-    perception: str | None = None
-    """The planner's voxel source (``gt`` | ``sgbm`` | ``snn``); None for the learned methods."""
-    checkpoint_from: str | None = None
-    """Evaluate with another run's model.pt (the planner on SNN's grids reads the ``snn`` run's)."""
-    recipe: str | None = None
-    """The policy recipe of this run (:mod:`stereonav.configs.recipes`); None = the reproduction's."""
-    seed: int | None = None
-    """The training seed; None = the preset's. Extra seeds of a run are copies named ``RUN-seedS``."""
-    seed_of: str | None = None
-    """For such a copy: the run it repeats with another seed (its row in ``report/seeds.md``)."""
-
-    @property
-    def trained(self) -> bool:
-        """False for the classical planner: nothing to collect or train for it."""
-        return self.method != "planner"
+from stereonav.methods import RunSpec, method_names, reproduction_runs
 
 
-RUNS: tuple[Run, ...] = (
-    Run("snn", "snn", report_as="snn"),
-    Run("gt-grid", "gt-grid", report_as="gt-grid"),
-    Run("resnet", "resnet", report_as="resnet"),
-    Run("mono-depth", "mono-depth", report_as="mono-depth"),
-    Run("stereo-depth", "stereo-depth", report_as="stereo-depth"),
-    Run("sgbm", "sgbm", report_as="sgbm"),
-    Run("snn-no-modular", "snn", modular=False),
-    Run("gt-grid-16", "gt-grid", grid_n=16),
-    Run("gt-grid-4", "gt-grid", grid_n=4),
-    Run("gt-grid-paper-recipe", "gt-grid", recipe="paper"),
-    Run("planner-gt", "planner", report_as="planner-gt", perception="gt"),
-    Run("planner-sgbm", "planner", report_as="planner-sgbm", perception="sgbm"),
-    Run("planner-snn", "planner", report_as="planner-snn", perception="snn", checkpoint_from="snn"),
-)
+Run = RunSpec
+"""One trained (or, for the planner, evaluated-only) agent of the reproduction."""
 
 
-SEEDED_METHODS = ("gt-grid", "sgbm")
-"""The methods cheap enough to train with several seeds in a ``cpu`` reproduction (``--seeds``)."""
+
+def __getattr__(name: str):
+    # ``RUNS``: every registered method's runs (``MethodSpec.runs``), main-table runs first; read
+    # from the registry each time, so a method registered later is in it.
+    if name == "RUNS":
+        return reproduction_runs()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def seeded_methods() -> tuple[str, ...]:
+    """The methods cheap enough to train with several seeds in a ``cpu`` reproduction (``--seeds``)."""
+    return method_names(lambda m: m.seeded)
 
 
 def with_seeds(runs: tuple[Run, ...], seeds, preset_seed: int) -> tuple[Run, ...]:
-    """``runs`` plus, for each run of a :data:`SEEDED_METHODS` method, one copy per extra seed.
+    """``runs`` plus, for each run of a :func:`seeded_methods` method, one copy per extra seed.
 
     The run itself keeps the preset's seed (its row in the main table); a seed equal to it adds
     nothing. Copies are ablation-only (``report_as`` None) and follow their run.
@@ -83,7 +52,7 @@ def with_seeds(runs: tuple[Run, ...], seeds, preset_seed: int) -> tuple[Run, ...
     out: list[Run] = []
     for r in runs:
         out.append(r)
-        if r.trained and r.method in SEEDED_METHODS and r.seed_of is None:
+        if r.trained and r.method in seeded_methods() and r.seed_of is None:
             out += [dataclasses.replace(r, name=f"{r.name}-seed{s}", report_as=None, seed=int(s), seed_of=r.name)
                     for s in dict.fromkeys(seeds) if int(s) != preset_seed]
     return tuple(out)
@@ -173,7 +142,7 @@ def _mark(out: Path, state: dict, stage: str) -> None:
     tmp.replace(out / "reproduce.json")
 
 
-def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] = RUNS, workers: int = 2,
+def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] | None = None, workers: int = 2,
               progress: bool = True, skip_cost: bool = False, threads: int | None = None,
               recipe: str | None = None, seeds=None) -> dict:
     """Run (or continue) the reproduction in ``out``; returns the report's paths.
@@ -182,7 +151,7 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] = RUNS, workers
     reproduction already holds complete rows. ``threads`` overrides the preset's torch threads
     (speed only, never the numbers: a resumed reproduction may change it). ``recipe`` is the policy
     recipe of every run that names none (default: :data:`~stereonav.configs.recipes.DEFAULT_RECIPE`).
-    ``seeds``: also train and evaluate the :data:`SEEDED_METHODS` runs with these training seeds
+    ``seeds``: also train and evaluate the :func:`seeded_methods` runs with these training seeds
     (:func:`with_seeds`); ``report/seeds.md`` gives their mean ± spread.
     """
     from stereonav.configs.recipes import DEFAULT_RECIPE, apply_recipe, get_recipe
@@ -192,11 +161,14 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] = RUNS, workers
     from stereonav.datasets.collect import CollectConfig, collect
     from stereonav.evaluation.agents import make_agent
     from stereonav.evaluation.report import write_report
+    from stereonav.geometry.camera import CameraSpec
     from stereonav.evaluation.runner import evaluate, read_records, resolve_scenes
     from stereonav.sim.scenes import scenes_for_split
     from stereonav.train.run import train_method
 
     preset = get_preset(preset_name)
+    all_runs = reproduction_runs()
+    runs = all_runs if runs is None else runs
     if seeds:
         runs = with_seeds(runs, seeds, preset.train.seed)
     out = Path(out)
@@ -258,7 +230,7 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] = RUNS, workers
                     from stereonav.errors import StereoNavError
 
                     raise StereoNavError(f"run {r.name} reads {ckpt}: train the {r.checkpoint_from} run first")
-                agent = make_agent(r.method, ckpt, tuple(preset.data.resolution), perception=r.perception)
+                agent = make_agent(r.method, ckpt, CameraSpec(*preset.data.resolution), perception=r.perception)
             evaluate(lambda: agent, r.report_as or r.name, scenes, n_eval, out / "eval" / r.name,
                      resolution=tuple(agent.camera.resolution), progress=progress,
                      max_steps=preset.eval.max_steps)
@@ -285,14 +257,13 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] = RUNS, workers
     def recs(name: str):
         return read_records(out / "eval" / name / "episodes.jsonl") if f"eval:{name}" in finished else []
 
-    records = {r.report_as: recs(r.name) for r in RUNS if r.report_as}
+    records = {r.report_as: recs(r.name) for r in all_runs if r.report_as}
     records = {m: rs for m, rs in records.items() if rs}
     ablations = {}
     if recs("snn-no-modular"):
         ablations["modular"] = {"with": records.get("snn", []), "without": recs("snn-no-modular")}
     if recs("gt-grid-16") or recs("gt-grid-4"):
         from stereonav.bench.models import grid_size_cost
-        from stereonav.geometry.camera import CameraSpec
 
         grid_recs = {64: records.get("gt-grid", []), 16: recs("gt-grid-16"), 4: recs("gt-grid-4")}
         grid_cost = grid_size_cost(CameraSpec(*preset.data.resolution), sizes=tuple(grid_recs))
@@ -300,7 +271,7 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] = RUNS, workers
     cost = json.loads(cost_path.read_text()) if cost_path.exists() else None
     paths = write_report(records, out / "report", cost_table=_cost_table(cost), ablations=ablations,
                          title=f"stereonav reproduction, preset {preset_name}")
-    seeded = tuple(runs) + tuple(c for c in with_seeds(RUNS, _seeds_on_disk(out), preset.train.seed) if c not in runs)
+    seeded = tuple(runs) + tuple(c for c in with_seeds(all_runs, _seeds_on_disk(out), preset.train.seed) if c not in runs)
     seeds_path = write_seed_table(seed_table(out, seeded, preset.train.seed, finished), out / "report")
     if seeds_path is not None:
         paths["seeds"] = seeds_path

@@ -69,7 +69,7 @@ def run_episode(env, agent: Agent, episode, record_trajectory: bool = True,
     t0 = time.perf_counter()
     obs, info = env.reset(options={"episode": episode})
     reset_info = dict(info)
-    if getattr(agent, "privileged", False):
+    if agent.privileged:
         reset_info["occupancy_map"] = env.occupancy_map
     agent.reset(reset_info)
     trajectory = [info["pose"].tolist()]
@@ -143,7 +143,7 @@ def evaluate(
             raise StereoNavError(f"{path} holds episodes run with {old}, not {rules}; use another --out")
 
     agent = make_agent()
-    needs = set(getattr(agent, "needs", ()))
+    needs = set(agent.needs)
     from stereonav.geometry.camera import CameraSpec
     from stereonav.geometry.robot import RobotSpec
 
@@ -166,7 +166,6 @@ def evaluate(
                         resolution=resolution,
                         with_depth=K.DEPTH in needs,
                         with_voxels=K.VOXELS in needs,
-                        grid_n=getattr(agent, "grid_n", 64),
                         end_on_collision=end_on_collision,
                         max_steps=max_steps,
                         world=world,

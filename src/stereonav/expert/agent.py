@@ -114,6 +114,8 @@ class ExpertAgent:
     """Privileged PointNav expert (Agent protocol): global A* path + pure-pursuit follower."""
 
     privileged = True
+    needs: tuple[str, ...] = ()
+    camera = None  # reads the map and the true pose, no images
 
     def __init__(self, config: ExpertConfig | None = None) -> None:
         self.config = config or ExpertConfig()
@@ -374,3 +376,15 @@ class ExpertAgent:
             if footprint_collides(self.occ, p[:2], radius):
                 return False
         return not footprint_collides(self.occ, nxt[:2], radius)
+
+
+def make_eval_agent(checkpoint=None, camera=None, perception: str | None = None,
+                    odometry_noise: tuple[float, float] | None = None) -> ExpertAgent:
+    """The ``expert`` method's agent factory (its :class:`~stereonav.methods.MethodSpec`)."""
+    from stereonav.errors import StereoNavError
+
+    if checkpoint is not None:
+        raise StereoNavError("the expert is not learned: it takes no checkpoint")
+    if odometry_noise is not None:
+        raise StereoNavError("the expert reads the true pose: --odometry-noise is for the planner and guided policies")
+    return ExpertAgent()

@@ -16,6 +16,9 @@ import numpy as np
 
 from stereonav.geometry.camera import CameraSpec
 
+POLICY_GRID_SIZES = (64, 16, 4)
+"""Voxels per side a policy may read (the paper's grid-size ablation): the 64³ grid, or it max-pooled."""
+
 
 @dataclass(frozen=True)
 class GridSpec:

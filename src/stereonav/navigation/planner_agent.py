@@ -205,7 +205,6 @@ class PlannerAgent:
         self.grid = grid or GridSpec()
         self.perception = perception
         self.needs = tuple(getattr(perception, "needs", ()))
-        self.grid_n = self.grid.n
         self.resolution = self.camera.resolution
         robot = self.config.robot
         self.top = robot_top(self.camera, robot)  # obstacles above the mast cannot be hit
@@ -330,14 +329,14 @@ Exact voxels are kept for good; estimated ones only within 3 m, and a cell seen 
 than twice as many frames as occupied is cleared, so that stereo noise does not wall the robot in."""
 
 
-def make_planner_agent(perception: str = "gt", checkpoint=None, resolution: tuple[int, int] | None = None,
+def make_planner_agent(perception: str = "gt", checkpoint=None, camera: CameraSpec | None = None,
                        config: PlannerConfig | None = None) -> PlannerAgent:
     """The ``planner`` method on one perception source (:data:`PERCEPTIONS`).
 
     ``config`` defaults to ``PlannerConfig(**PERCEPTION_DEFAULTS[perception])``.
 
     ``snn`` reads its grids from an SNN checkpoint (``checkpoint``, default the shipped one) and
-    runs at that checkpoint's resolution; ``gt`` and ``sgbm`` at ``resolution`` (default 336×188).
+    runs with that checkpoint's camera; ``gt`` and ``sgbm`` with ``camera`` (default ``CameraSpec()``).
     """
     from stereonav.errors import StereoNavError
 
@@ -345,7 +344,7 @@ def make_planner_agent(perception: str = "gt", checkpoint=None, resolution: tupl
         raise StereoNavError(f"unknown planner perception {perception!r}; choose from {', '.join(PERCEPTIONS)}")
     if perception != "snn" and checkpoint is not None:
         raise StereoNavError(f"the planner with perception {perception!r} takes no checkpoint (only 'snn' does)")
-    camera = CameraSpec(*resolution) if resolution else CameraSpec()
+    camera = camera or CameraSpec()
     grid = GridSpec()
     config = config or PlannerConfig(**PERCEPTION_DEFAULTS[perception])
     if perception == "gt":
@@ -366,6 +365,16 @@ def make_planner_agent(perception: str = "gt", checkpoint=None, resolution: tupl
         camera, grid = model.config.camera, model.config.grid
         source = SNNVoxels(model)
     return PlannerAgent(source, camera, grid, config)
+
+
+def make_eval_agent(checkpoint=None, camera: CameraSpec | None = None, perception: str | None = None,
+                    odometry_noise: tuple[float, float] | None = None) -> PlannerAgent:
+    """The ``planner`` method's agent factory (its :class:`~stereonav.methods.MethodSpec`)."""
+    perception = perception or "gt"
+    config = None
+    if odometry_noise is not None:
+        config = PlannerConfig(**PERCEPTION_DEFAULTS.get(perception, {}), odometry_noise=tuple(odometry_noise))
+    return make_planner_agent(perception, checkpoint, camera, config=config)
 
 
 def planner_row(perception: str) -> str:

@@ -10,9 +10,10 @@ Public API::
     from stereonav.policy.checkpoint import save_checkpoint, load_checkpoint
     from stereonav.policy.agent import LearnedAgent
 
-Methods: snn, gt-grid, resnet, mono-depth, stereo-depth, sgbm (see each sub-package).
+Methods: those of :func:`stereonav.methods.learned_methods` (one sub-package each).
 """
 
-from stereonav.policy.factory import LEARNED_METHODS, build_model, config_class, make_config
+from stereonav.methods import learned_methods
+from stereonav.policy.factory import build_model, config_class, make_config
 
-__all__ = ["LEARNED_METHODS", "build_model", "config_class", "make_config"]
+__all__ = ["build_model", "config_class", "learned_methods", "make_config"]

@@ -18,16 +18,12 @@ import numpy as np
 import torch
 
 from stereonav.constants import GOAL, LEFT, RIGHT, VOXELS, WAYPOINT
+from stereonav.cpu import has_amx_bf16
 from stereonav.geometry.camera import CameraSpec
 from stereonav.geometry.grid import GridSpec
 from stereonav.geometry.robot import RobotSpec
+from stereonav.methods import get_method, method_names
 
-# Methods whose networks run faster in bf16 autocast on AMX CPUs (measured, docs/models.md).
-_BF16_METHODS = ("snn", "resnet", "mono-depth", "stereo-depth")
-
-
-GUIDED_METHODS = {"gt-grid": "gt", "snn": "snn", "sgbm": "sgbm"}
-"""Methods that can take waypoint guidance (they have voxels to map), and the planner settings each uses."""
 GUIDE_THRESHOLD = 0.5
 """Occupancy probability above which a predicted voxel goes into the guide's map."""
 
@@ -35,40 +31,41 @@ GUIDE_THRESHOLD = 0.5
 def _make_guide(method: str, cfg, camera: CameraSpec, grid: GridSpec, odometry_noise=None):
     from stereonav.navigation.guidance import make_path_guide
 
-    if method not in GUIDED_METHODS:
+    guide = get_method(method).guide
+    if guide is None:
         raise ValueError(f"waypoint guidance maps voxels, which {method!r} does not produce; it works for "
-                         f"{', '.join(GUIDED_METHODS)}")
-    if method == "snn" and cfg.policy_grid != grid.n:
-        raise ValueError(f"waypoint guidance maps SNN's {grid.n}³ voxels; this model's policy reads "
+                         f"{', '.join(method_names(lambda m: m.guide is not None))}")
+    if not get_method(method).ground_truth_grid and cfg.policy_grid != grid.n:
+        raise ValueError(f"waypoint guidance maps the predicted {grid.n}³ voxels; this model's policy reads "
                          f"{cfg.policy_grid}³ (use policy_grid={grid.n})")
-    return make_path_guide(None, GUIDED_METHODS[method], camera, grid, odometry_noise=odometry_noise)
-
-
-def cpu_has_amx_bf16() -> bool:
-    try:
-        return bool(torch.cpu._is_amx_tile_supported())
-    except Exception:  # pragma: no cover - older torch / non-x86
-        return False
+    return make_path_guide(None, guide, camera, grid, odometry_noise=odometry_noise)
 
 
 class LearnedAgent:
     privileged = False
 
-    def __init__(self, model: torch.nn.Module, camera: CameraSpec, grid: GridSpec,
+    def __init__(self, model: torch.nn.Module, camera: CameraSpec | None = None, grid: GridSpec | None = None,
                  robot: RobotSpec | None = None, bf16: bool | None = None, optimize: bool = True,
                  compile: bool = False, odometry_noise: tuple[float, float] | None = None):
+        """``camera`` / ``grid``: the environment's, checked against the model's (default: the model's own)."""
         cfg = model.config
+        camera = camera or cfg.camera
+        grid = grid or cfg.grid
         if cfg.camera.resolution != camera.resolution:
             raise ValueError(
                 f"model was built for {cfg.camera.width}x{cfg.camera.height} images, the camera gives "
                 f"{camera.width}x{camera.height}"
             )
+        if cfg.camera != camera:
+            raise ValueError(f"model was built for camera {cfg.camera}, the environment's is {camera}")
         if cfg.grid != grid:
             raise ValueError(f"model was trained on grid {cfg.grid}, the environment uses {grid}")
         self.camera, self.grid = camera, grid
         self.robot = robot or RobotSpec()
         self.method = cfg.method
-        self.needs_voxels = self.method == "gt-grid"
+        self.spec = get_method(self.method)
+        self.observes = self.spec.observes
+        self.needs_voxels = VOXELS in self.observes
         self.memory = getattr(cfg, "memory", "none")
         if self.memory != "none" and not self.needs_voxels:
             raise ValueError(f"memory {self.memory!r} fuses the voxel observation, which only gt-grid reads at "
@@ -84,7 +81,7 @@ class LearnedAgent:
         if self.guidance == "waypoint":
             self._guide = _make_guide(self.method, cfg, camera, grid, odometry_noise)
         if bf16 is None:
-            bf16 = self.method in _BF16_METHODS and cpu_has_amx_bf16()
+            bf16 = self.spec.bf16 and has_amx_bf16()
         self.bf16 = bool(bf16)
         if optimize:
             from stereonav.policy.inference import optimize_for_inference
@@ -92,6 +89,15 @@ class LearnedAgent:
             self.model = optimize_for_inference(model, bf16=self.bf16, compile=compile)
         else:
             self.model = model.eval()
+
+    @property
+    def needs(self) -> tuple[str, ...]:
+        """What the environment must render for it besides the stereo pair (ground-truth voxels for gt-grid)."""
+        return tuple(k for k in self.observes if k not in (LEFT, RIGHT))
+
+    @property
+    def resolution(self) -> tuple[int, int]:
+        return self.camera.resolution
 
     def _waypoint(self, obs: dict, info: dict[str, Any] | None, voxels: torch.Tensor | None) -> np.ndarray:
         """This step's waypoint from the guide, mapping the voxels the policy's features came from."""
@@ -139,12 +145,12 @@ class LearnedAgent:
         if goal is None or goal.shape != (3,):
             raise ValueError(f"observation needs {GOAL!r} of shape (3,), got {None if goal is None else goal.shape}")
         batch = {GOAL: torch.from_numpy(goal)[None]}
-        if self.method != "gt-grid":
-            batch[LEFT] = self._image(obs, LEFT)
-            batch[RIGHT] = self._image(obs, RIGHT)
+        for key in (LEFT, RIGHT):
+            if key in self.observes:
+                batch[key] = self._image(obs, key)
         if self.needs_voxels:
             if VOXELS not in obs:
-                raise KeyError("the gt-grid agent needs the ground-truth VOXELS observation")
+                raise KeyError(f"the {self.method} agent needs the ground-truth VOXELS observation")
             vox = np.asarray(obs[VOXELS])
             if vox.shape != self.grid.shape:
                 raise ValueError(f"{VOXELS} has shape {vox.shape}, expected {self.grid.shape}")

@@ -33,12 +33,14 @@ import numpy as np
 import torch
 from torch import nn
 
-from stereonav.constants import EXPORT_FORMATS, EXPORTABLE_METHODS, GOAL, LEFT, RIGHT, VOXELS, WAYPOINT
+from stereonav.constants import EXPORT_FORMATS, GOAL, VOXELS, WAYPOINT
 from stereonav.errors import CheckpointError, StereoNavError
+from stereonav.methods import get_method, method_names
 
 EXPORT_FORMAT = "stereonav-onnx"
 EXPORT_VERSION = 1
-EXPORTABLE = EXPORTABLE_METHODS
+def exportable_methods() -> tuple[str, ...]:
+    return method_names(lambda m: m.exportable)
 FORMATS = EXPORT_FORMATS
 ENGINES = ("onnxruntime", "openvino")
 """What runs an export's graphs: ONNX Runtime's CPU provider, or OpenVINO's CPU plugin."""
@@ -56,11 +58,7 @@ def _require_onnx():
 
 def observation_keys(method: str) -> tuple[str, ...]:
     """The batch keys ``perceive.onnx`` reads for ``method``."""
-    if method == "gt-grid":
-        return (VOXELS,)
-    if method == "resnet" or method == "mono-depth":
-        return (LEFT,)
-    return (LEFT, RIGHT)
+    return get_method(method).observes
 
 
 class _Perceive(nn.Module):
@@ -110,10 +108,10 @@ def export_onnx(model: nn.Module, method: str, out: str | Path, parity_batches=N
     _require_onnx()
     import onnxruntime  # noqa: F401
 
-    if method not in EXPORTABLE:
+    if method not in exportable_methods():
         raise StereoNavError(f"{method!r} cannot be exported to ONNX"
                              + (" (its grid is OpenCV's SGBM, not a network)" if method == "sgbm" else "")
-                             + f"; exportable: {', '.join(EXPORTABLE)}")
+                             + f"; exportable: {', '.join(exportable_methods())}")
     from stereonav.policy.inference import optimize_for_inference
 
     out = Path(out)

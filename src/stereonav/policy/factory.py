@@ -2,37 +2,25 @@
 
 from __future__ import annotations
 
-import importlib
 from typing import Any
 
 from torch import nn
 
-# method -> (module, config class, model class)
-_REGISTRY: dict[str, tuple[str, str, str]] = {
-    "snn": ("stereonav.policy.snn", "SNNConfig", "SNNModel"),
-    "gt-grid": ("stereonav.policy.gt_grid", "GTGridConfig", "GTGridModel"),
-    "resnet": ("stereonav.policy.resnet", "ResNetConfig", "ResNetModel"),
-    "mono-depth": ("stereonav.policy.depth", "MonoDepthConfig", "MonoDepthModel"),
-    "stereo-depth": ("stereonav.policy.depth", "StereoDepthConfig", "StereoDepthModel"),
-    "sgbm": ("stereonav.policy.sgbm", "SGBMConfig", "SGBMModel"),
-}
-LEARNED_METHODS = tuple(_REGISTRY)
+from stereonav.methods import get_method, learned_methods, resolve
 
-
-def _check(method: str) -> tuple[str, str, str]:
-    if method not in _REGISTRY:
-        raise ValueError(f"unknown method {method!r}; choose one of {', '.join(_REGISTRY)}")
-    return _REGISTRY[method]
+def _check(method: str):
+    spec = get_method(method)
+    if not spec.learned:
+        raise ValueError(f"method {method!r} has no network; choose one of {', '.join(learned_methods())}")
+    return spec
 
 
 def config_class(method: str):
-    package, cfg, _ = _check(method)
-    return getattr(importlib.import_module(f"{package}.configuration"), cfg)
+    return resolve(_check(method).config)
 
 
 def model_class(method: str):
-    package, _, model = _check(method)
-    return getattr(importlib.import_module(f"{package}.modeling"), model)
+    return resolve(_check(method).model)
 
 
 def make_config(method: str, config: Any = None, **overrides):
@@ -51,7 +39,7 @@ def make_config(method: str, config: Any = None, **overrides):
 
 
 def build_model(method: str, config: Any = None, pretrained: bool = True, **overrides) -> nn.Module:
-    """The network of ``method`` (snn, gt-grid, resnet, mono-depth, stereo-depth, sgbm).
+    """The network of ``method`` (any of :func:`stereonav.methods.learned_methods`).
 
     ``config``: None, a dict or the method's config dataclass; ``overrides`` replace fields
     (e.g. ``camera=CameraSpec(672, 376)``, ``policy_grid=16``, ``stage="perception"``).
@@ -60,6 +48,6 @@ def build_model(method: str, config: Any = None, pretrained: bool = True, **over
     """
     cfg = make_config(method, config, **overrides)
     cls = model_class(method)
-    if method in ("resnet", "mono-depth", "stereo-depth"):
+    if get_method(method).pretrained:
         return cls(cfg, pretrained=pretrained)
     return cls(cfg)

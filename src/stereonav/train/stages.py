@@ -19,11 +19,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from stereonav.configs import TrainConfig
-from stereonav.constants import ACTION, DEPTH, GOAL, LEFT, RIGHT, VOXELS
+from stereonav.geometry.grid import POLICY_GRID_SIZES
+from stereonav.methods import STAGE_NAMES, get_method, learned_methods
 
-STAGE_NAMES = ("perception", "policy", "joint", "depth")
-GRID_SIZES = (64, 16, 4)
-TRAINABLE_METHODS = ("snn", "gt-grid", "resnet", "mono-depth", "stereo-depth", "sgbm")
+GRID_SIZES = POLICY_GRID_SIZES
+
+
+def trainable_methods() -> tuple[str, ...]:
+    """Every registered method with a network (:mod:`stereonav.methods`)."""
+    return learned_methods()
 
 
 @dataclass(frozen=True)
@@ -47,41 +51,30 @@ class Stage:
             raise ValueError(f"stage {self.name!r} has a negative epoch count ({self.epochs})")
 
 
-# The batch keys each (method, stage) needs. A model may override these by defining
-# ``batch_keys(stage) -> tuple[str, ...]`` (see :func:`stage_keys`).
-_KEYS: dict[tuple[str, str], tuple[str, ...]] = {
-    ("snn", "perception"): (LEFT, RIGHT, VOXELS),
-    ("snn", "policy"): (VOXELS, GOAL, ACTION),  # ground-truth grids stand in for the perception's
-    ("snn", "joint"): (LEFT, RIGHT, VOXELS, GOAL, ACTION),
-    ("gt-grid", "policy"): (VOXELS, GOAL, ACTION),
-    ("resnet", "policy"): (LEFT, GOAL, ACTION),
-    ("mono-depth", "depth"): (LEFT, DEPTH),
-    ("mono-depth", "policy"): (LEFT, GOAL, ACTION),
-    ("stereo-depth", "depth"): (LEFT, RIGHT, DEPTH),
-    ("stereo-depth", "policy"): (LEFT, RIGHT, GOAL, ACTION),
-    ("sgbm", "policy"): (LEFT, RIGHT, GOAL, ACTION),
-}
-
-
 def method_keys(method: str) -> tuple[str, ...]:
     """Every batch key some stage of ``method`` reads: what a dataset must hold to train it fully.
 
     An ``snn`` trained with its image stages at zero epochs still needs images to be of any use
     (its perception would be untrained), so this is what the dataset is checked against.
     """
-    keys = [k for (m, _), ks in _KEYS.items() if m == method for k in ks]
-    return tuple(dict.fromkeys(keys))
+    return get_method(method).keys()
 
 
 def stage_keys(method: str, stage: str, model=None) -> tuple[str, ...]:
-    """The batch keys for ``stage`` of ``method``: the model's own answer if it has one, else the table."""
+    """The batch keys for ``stage`` of ``method``: the model's own answer if it has one, else its spec's."""
     fn = getattr(model, "batch_keys", None)
     if callable(fn):
         return tuple(fn(stage))
-    try:
-        return _KEYS[(method, stage)]
-    except KeyError:
-        raise ValueError(f"method {method!r} has no stage {stage!r}") from None
+    return get_method(method).stage(stage).keys
+
+
+def stage_epochs(train: TrainConfig, fields: tuple[str, ...]) -> int:
+    """The epoch count of a stage: the first of its ``TrainConfig`` fields that is set."""
+    for name in fields:
+        value = getattr(train, name)
+        if value is not None:
+            return int(value)
+    raise ValueError(f"none of the epoch fields {', '.join(fields)} is set")
 
 
 def plan_stages(
@@ -92,29 +85,21 @@ def plan_stages(
     >>> [s.name for s in plan_stages("snn", TrainConfig())]
     ['perception', 'policy', 'joint']
     """
-    if method not in TRAINABLE_METHODS:
-        raise ValueError(f"cannot train method {method!r}; trainable: {', '.join(TRAINABLE_METHODS)}")
+    spec = get_method(method)
+    if not spec.learned:
+        raise ValueError(f"cannot train method {method!r}; trainable: {', '.join(trainable_methods())}")
     if grid_n not in GRID_SIZES:
         raise ValueError(f"grid size must be one of {GRID_SIZES}, got {grid_n}")
-    if grid_n != 64 and method not in ("snn", "gt-grid"):
-        raise ValueError(f"--grid {grid_n} is the grid-size ablation of snn / gt-grid; {method!r} has no voxel grid")
-    if not modular and method != "snn":
-        raise ValueError("--no-modular is the SNN ablation (joint stage only); other methods have one recipe")
-
-    if method == "snn":
-        names = (
-            [("perception", train.perception_epochs), ("policy", train.policy_epochs), ("joint", train.joint_epochs)]
-            if modular
-            else [("joint", train.joint_epochs)]
-        )
-    elif method in ("mono-depth", "stereo-depth"):
-        depth_epochs = train.depth_epochs
-        if method == "stereo-depth" and train.stereo_depth_epochs is not None:
-            depth_epochs = train.stereo_depth_epochs
-        names = [("depth", depth_epochs), ("policy", train.policy_epochs)]
-    else:
-        names = [("policy", train.policy_epochs)]
-
-    return [
-        Stage(name=n, epochs=e, keys=stage_keys(method, n, model), grid_n=grid_n) for n, e in names if e > 0
-    ]
+    if grid_n not in spec.grid_sizes:
+        raise ValueError(f"--grid {grid_n} is the grid-size ablation of "
+                         f"{', '.join(m for m in trainable_methods() if grid_n in get_method(m).grid_sizes)}; "
+                         f"{method!r} has no voxel grid")
+    stages = spec.stages
+    if not modular:
+        if spec.unmodular_stages is None:
+            raise ValueError(f"--no-modular is the ablation of "
+                             f"{', '.join(m for m in trainable_methods() if get_method(m).unmodular_stages)} "
+                             f"(joint stage only); {method!r} has one recipe")
+        stages = tuple(s for s in stages if s.name in spec.unmodular_stages)
+    plan = [(s.name, stage_epochs(train, s.epochs)) for s in stages]
+    return [Stage(name=n, epochs=e, keys=stage_keys(method, n, model), grid_n=grid_n) for n, e in plan if e > 0]
