@@ -12,12 +12,11 @@ one random batch at the model's resolution; the export is refused if they differ
 from __future__ import annotations
 
 import argparse
-import os
-import tempfile
 from pathlib import Path
 
 import torch
 
+from stereonav.atomic import torch_save
 from stereonav.policy.checkpoint import read_checkpoint
 
 DEFAULT_OUT = Path(__file__).resolve().parents[1] / "src/stereonav/assets/checkpoints/snn_cpu.pt"
@@ -62,11 +61,7 @@ def main() -> None:
     if not diff <= args.tolerance:
         raise SystemExit(f"refused: the fp16 export changes the actions by {diff:.3g} > {args.tolerance}")
     payload["extra"] = dict(payload.get("extra", {}), stored_dtype="float16", exported_from=str(args.model))
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=args.out.parent, suffix=".tmp")
-    with os.fdopen(fd, "wb") as f:
-        torch.save(payload, f)
-    os.replace(tmp, args.out)
+    torch_save(payload, args.out)
     print(f"wrote {args.out} ({args.out.stat().st_size / 1e6:.1f} MB)")
 
 

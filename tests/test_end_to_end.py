@@ -26,7 +26,7 @@ def test_smoke_reproduction(tmp_path):
     summary = json.loads((report / "summary.json").read_text())
     assert summary["checks"] == {"ok": True, "problems": []}  # SR, SPL in [0, 1], NE >= 0, SPL <= SR
     for method in ("snn", "gt-grid", "sgbm"):
-        recs = [json.loads(l) for l in (out / "eval" / method / "episodes.jsonl").read_text().splitlines()]
+        recs = [json.loads(line) for line in (out / "eval" / method / "episodes.jsonl").read_text().splitlines()]
         assert len(recs) == 13  # one fixed episode in each of the 13 scenes
         for r in recs:
             assert 0.0 <= r["spl"] <= 1.0 and r["navigation_error"] >= 0.0

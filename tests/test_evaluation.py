@@ -36,7 +36,7 @@ def test_expert_evaluation_resumes_after_interruption(tmp_path):
     recs = evaluate(counting_agent, "expert", ["apartment_3"], 2, out, resolution=RES, progress=False)
     assert [r["episode_id"] for r in recs] == ["000", "001"]  # 000 kept, only 001 run
     lines = path.read_text().splitlines()
-    assert len(lines) == 2 and all(json.loads(l)["method"] == "expert" for l in lines)
+    assert len(lines) == 2 and all(json.loads(line)["method"] == "expert" for line in lines)
     assert recs[0] == first[0]
     # nothing left to do: a third call runs no episode
     again = evaluate(ExpertAgent, "expert", ["apartment_3"], 2, out, resolution=RES, progress=False)

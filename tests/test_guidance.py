@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 import torch
@@ -179,9 +177,9 @@ def test_sgbm_agent_with_guidance_drives_in_closed_loop():
     """The deployment path for a method with its own voxels: SGBM's grid feeds both the policy and the guide."""
     from stereonav.envs import PointNavEnv
     from stereonav.envs.episodes import load_episodes
+    from stereonav.geometry.camera import CameraSpec
     from stereonav.policy.agent import LearnedAgent
     from stereonav.policy.factory import build_model
-    from stereonav.geometry.camera import CameraSpec
 
     cam = CameraSpec(96, 54)
     model = build_model("sgbm", camera=cam, guidance="waypoint", norm="layer")

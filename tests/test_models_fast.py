@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import pytest
 import torch
+from tests.test_policy import make_batch
 from torch import nn
 
 from stereonav.geometry import CameraSpec
 from stereonav.perception.fast import SubPixelConvTranspose3d, fold_batchnorm
 from stereonav.policy import build_model
 from stereonav.policy.inference import optimize_for_inference
-
-from tests.test_policy import make_batch
 
 TINY = CameraSpec(64, 36)
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 import logging
 import statistics
 import time
-from typing import Callable
+from collections.abc import Callable
 
 import torch
 
@@ -261,7 +261,13 @@ def middlebury_check(figure_path: str | None = None, grid_n: int = 64) -> dict:
     import numpy as np
 
     from stereonav.geometry.grid import GridSpec, pool_grid
-    from stereonav.perception.sgbm import SGBMParams, disparity_errors, middlebury_motorcycle, middlebury_voxels, sgbm_disparity
+    from stereonav.perception.sgbm import (
+        SGBMParams,
+        disparity_errors,
+        middlebury_motorcycle,
+        middlebury_voxels,
+        sgbm_disparity,
+    )
 
     pair = middlebury_motorcycle()
     params = SGBMParams(num_disparities=64, block_size=5)

@@ -155,8 +155,8 @@ def run(args: argparse.Namespace) -> int:
     from stereonav.envs import PointNavEnv
     from stereonav.envs.episodes import episodes_for_scene
     from stereonav.evaluation.agents import make_agent
-    from stereonav.evaluation.runner import run_episode
     from stereonav.evaluation.report import plot_scene_trajectories
+    from stereonav.evaluation.runner import run_episode
     from stereonav.evaluation.summary import format_summary, summarize
     from stereonav.sim.scenes import get_scene
     from stereonav.sim.world import World
@@ -186,7 +186,7 @@ def run(args: argparse.Namespace) -> int:
                     mp = _map_view(env.occupancy_map, traj, ep.goal, 2 * camera.height, end=end)
                     return _compose(obs[K.LEFT], vox, mp, caption)
 
-                def capture(step, obs, info, traj, scene=scene, ep=ep):
+                def capture(step, obs, info, traj, scene=scene, ep=ep, last=last):
                     last.update(step=step, obs=obs)
                     if args.no_animation or step % args.frame_stride:
                         return

@@ -51,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
     from stereonav.errors import StereoNavError
     from stereonav.evaluation.agents import make_agent
     from stereonav.evaluation.runner import evaluate, resolve_scenes
-    from stereonav.evaluation.summary import summarize, format_summary
+    from stereonav.evaluation.summary import format_summary, summarize
 
     if args.episodes_per_scene < 1:
         raise StereoNavError("--episodes-per-scene must be at least 1")

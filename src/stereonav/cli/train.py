@@ -32,7 +32,6 @@ def _key_value(text: str) -> tuple[str, object]:
 
 def configure(p: argparse.ArgumentParser) -> None:
     from stereonav.configs.presets import PRESET_NAMES  # light: dataclasses only
-
     from stereonav.methods import learned_methods
 
     p.add_argument("--method", required=True, choices=learned_methods(), help="what to train")

@@ -126,7 +126,7 @@ class Preset:
     recipe: str = "paper"
     """The policy recipe applied on top (:mod:`stereonav.configs.recipes`); ``paper`` changes nothing."""
 
-    def replace(self, **sections: Any) -> "Preset":
+    def replace(self, **sections: Any) -> Preset:
         """A copy with some fields of some sections changed: ``p.replace(train={"amp": True})``."""
         changes = {}
         for section, values in sections.items():

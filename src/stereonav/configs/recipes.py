@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 from stereonav.methods import method_names
 
+
 def grid_methods() -> tuple[str, ...]:
     """Methods whose policy reads ground-truth grids at training and inference (no images)."""
     return method_names(lambda m: m.ground_truth_grid)

@@ -23,11 +23,12 @@ import threading
 import time
 import traceback
 import zlib
+from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -403,6 +404,15 @@ def _on_worker_sigterm(signum, frame) -> None:
     _exit_worker()
 
 
+def _quiet_stop_in_finaliser(unraisable) -> None:
+    # SIGTERM's _WorkerStop can land inside a finaliser (a weakref callback, a __del__), where Python
+    # prints "Exception ignored" and goes on; the grace timer then ends the worker (a leftover
+    # temporary episode file is removed by --resume, as after SIGKILL). Anything else is reported.
+    if isinstance(unraisable.exc_value, _WorkerStop):
+        return
+    sys.__unraisablehook__(unraisable)
+
+
 def _watch_parent(parent_pid: int) -> None:
     """Stop this worker once its parent is gone (SIGKILL leaves workers re-parented to init)."""
     while True:
@@ -419,6 +429,7 @@ def _init_guarded_worker(parent_pid: int, *init_args) -> None:
     # never dies on SIGINT mid-teardown (the stray "Exception ignored ... KeyboardInterrupt").
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _on_worker_sigterm)
+    sys.unraisablehook = _quiet_stop_in_finaliser
     if os.getppid() != parent_pid:  # the parent died before we got here
         _exit_worker()
     threading.Thread(target=_watch_parent, args=(parent_pid,), name="parent-watch", daemon=True).start()

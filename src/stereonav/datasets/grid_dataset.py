@@ -23,14 +23,15 @@ A sample is a dict keyed by the ``stereonav.constants`` names: ``voxels`` uint8 
 from __future__ import annotations
 
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 import torch
 from torch.utils.data import Dataset
 
 from stereonav import constants as K
+from stereonav.atomic import atomic_write
 from stereonav.datasets import schema as S
 from stereonav.datasets.reader import EpisodeReader, read_meta, select_episodes
 from stereonav.errors import DatasetError
@@ -123,7 +124,6 @@ def check_waypoint_scenes(meta: dict, root: Path) -> None:
 
 def load_expert_waypoints(root: Path, episodes, meta: dict, progress: bool = False) -> list[np.ndarray]:
     """Per episode of ``episodes``, its (T, 3) expert waypoints: from the cache, else replayed (and cached)."""
-    import os
 
     from tqdm import tqdm
 
@@ -169,7 +169,6 @@ def load_expert_waypoints(root: Path, episodes, meta: dict, progress: bool = Fal
         added = True
     if added:
         cache_path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = cache_path.with_name(cache_path.name + ".tmp.npz")
-        np.savez(tmp, **cache)
-        os.replace(tmp, cache_path)
+        with atomic_write(cache_path, "wb") as fh:
+            np.savez(fh, **cache)
     return out

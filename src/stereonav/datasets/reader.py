@@ -11,9 +11,9 @@ from __future__ import annotations
 import json
 import os
 from collections import OrderedDict
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable
 
 import h5py
 import numpy as np
@@ -277,7 +277,7 @@ class DatasetReader:
     def close(self) -> None:
         self._handles.close()
 
-    def __enter__(self) -> "DatasetReader":
+    def __enter__(self) -> DatasetReader:
         return self
 
     def __exit__(self, *exc) -> None:

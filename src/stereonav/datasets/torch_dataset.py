@@ -29,8 +29,8 @@ An image-free dataset (``collect --modality grid``) serves every key but ``left`
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 import torch

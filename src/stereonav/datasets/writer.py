@@ -9,8 +9,6 @@ temporary file that readers ignore and ``--resume`` deletes.
 from __future__ import annotations
 
 import datetime as _dt
-import json
-import os
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +16,7 @@ import h5py
 import numpy as np
 
 from stereonav import constants as K
+from stereonav.atomic import commit, write_json
 from stereonav.datasets import schema as S
 from stereonav.geometry.camera import CameraSpec
 from stereonav.geometry.grid import GridSpec
@@ -25,15 +24,8 @@ from stereonav.geometry.robot import RobotSpec
 
 
 def write_json_atomic(path: Path, payload: Any) -> None:
-    """Write JSON to ``path`` through a temporary file and a rename (never a half-written file)."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}{S.TMP_SUFFIX}")
-    with open(tmp, "w") as fh:
-        json.dump(payload, fh, indent=1, sort_keys=False)
-        fh.write("\n")
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    """Write JSON to ``path`` whole or not at all (:mod:`stereonav.atomic`)."""
+    write_json(path, payload)
 
 
 def make_meta(
@@ -58,7 +50,7 @@ def make_meta(
         "format_version": S.FORMAT_VERSION,
         "modality": modality,
         "frame_keys": list(keys),
-        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
         "camera": camera.to_dict(),
         "intrinsics": camera.intrinsics.tolist(),
         "baseline": camera.baseline,
@@ -257,9 +249,7 @@ class EpisodeWriter:
         f.flush()
         f.close()
         self._h5 = None
-        with open(self.tmp_path, "rb+") as fh:  # data on disk before the rename makes it visible
-            os.fsync(fh.fileno())
-        os.replace(self.tmp_path, self.path)
+        commit(self.tmp_path, self.path)  # data on disk before the rename makes it visible
         self._committed = True
         return self.path
 
@@ -273,7 +263,7 @@ class EpisodeWriter:
         if not self._committed:
             self.tmp_path.unlink(missing_ok=True)
 
-    def __enter__(self) -> "EpisodeWriter":
+    def __enter__(self) -> EpisodeWriter:
         return self
 
     def __exit__(self, *exc) -> None:

@@ -27,7 +27,7 @@ class Episode:
         return d
 
     @classmethod
-    def from_dict(cls, d: dict) -> "Episode":
+    def from_dict(cls, d: dict) -> Episode:
         return cls(
             scene=str(d["scene"]),
             episode_id=str(d["episode_id"]),

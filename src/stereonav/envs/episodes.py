@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from stereonav.atomic import write_json
 from stereonav.envs.episode import Episode
 from stereonav.errors import StereoNavError
 
@@ -146,6 +147,4 @@ def _sampled_episodes(scene: str, n: int, world, stream: str) -> list[Episode]:
 def save_episodes(path: Path, scene: str, episodes: list[Episode]) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     payload = {"version": EPISODES_VERSION, "scene": scene, "episodes": [e.to_dict() for e in episodes]}
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(payload, indent=1) + "\n")
-    tmp.replace(path)
+    write_json(path, payload)

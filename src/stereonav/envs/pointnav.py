@@ -19,7 +19,6 @@ the end of an episode ``spl`` and ``navigation_error``.
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 from typing import Any
 
 import gymnasium as gym

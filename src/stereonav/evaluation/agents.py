@@ -6,9 +6,10 @@ from importlib import resources
 from pathlib import Path
 
 from stereonav.agents import Agent
-from stereonav.geometry.camera import CameraSpec
 from stereonav.errors import CheckpointError
+from stereonav.geometry.camera import CameraSpec
 from stereonav.methods import get_method, method_names, resolve
+
 
 def shipped_methods() -> tuple[str, ...]:
     """Methods with a checkpoint inside the package (``MethodSpec.shipped``): SNN, the paper's method,

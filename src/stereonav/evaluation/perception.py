@@ -16,13 +16,13 @@ figure ``topview.png`` (predicted vs ground-truth obstacle columns for a few fra
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 
 from stereonav import constants as K
+from stereonav.atomic import save_figure, write_json
 from stereonav.geometry.grid import GridSpec, pool_grid
 from stereonav.perception import metrics as M
 
@@ -186,18 +186,12 @@ def plot_topview(figure: list, path: Path, title: str) -> Path:
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp.png")
-    fig.savefig(tmp, dpi=90)
+    save_figure(fig, path, dpi=90)
     plt.close(fig)
-    tmp.replace(path)
     return path
 
 
 def write_results(results: dict, out: Path) -> Path:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    path = out / "perception.json"
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(results, indent=1) + "\n")
-    tmp.replace(path)
-    return path
+    return write_json(out / "perception.json", results)

@@ -37,9 +37,9 @@ from typing import Any
 import numpy as np
 
 from stereonav.evaluation import paper as P
+from stereonav.evaluation.metrics import DIFFICULTY_BUCKETS, aggregate, aggregate_by_difficulty  # the one definition
 from stereonav.geometry.grid import POLICY_GRID_SIZES
 from stereonav.methods import report_rows
-from stereonav.evaluation.metrics import DIFFICULTY_BUCKETS, aggregate, aggregate_by_difficulty  # the one definition
 
 SPLITS: tuple[str, ...] = ("seen", "novel", "all")
 METRICS: tuple[str, ...] = ("SR", "SPL", "NE")
@@ -502,9 +502,9 @@ def plot_scene_trajectories(
     occupancy_map=None,
 ) -> Path:
     """One panel per method: the map in grey, each path light → dark over time, green success / red failure."""
+    import matplotlib
     from matplotlib.collections import LineCollection
     from matplotlib.lines import Line2D
-    import matplotlib
 
     methods = order_methods(per_method)
     ncols = 2 if len(methods) == 4 else min(len(methods), 3)

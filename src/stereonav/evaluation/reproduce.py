@@ -22,8 +22,8 @@ import sys
 import time
 from pathlib import Path
 
+from stereonav.atomic import write_json, write_text
 from stereonav.methods import RunSpec, method_names, reproduction_runs
-
 
 Run = RunSpec
 """One trained (or, for the planner, evaluated-only) agent of the reproduction."""
@@ -108,10 +108,8 @@ def write_seed_table(rows: list[dict], report_dir: Path) -> Path | None:
         coll = " / ".join(f"{e['collision_ended']}/{e['n']}" for e in r["seeds"])
         lines.append(f"| {r['run']} | {cell(r['all'])} | {cell(r['seen'])} | {cell(r['novel'])} | {per} | {coll} |")
     path = report_dir / "seeds.md"
-    for target, text in ((path, "\n".join(lines) + "\n"), (report_dir / "seeds.json", json.dumps(rows, indent=1) + "\n")):
-        tmp = target.with_name(target.name + ".tmp")
-        tmp.write_text(text)
-        tmp.replace(target)
+    write_text(path, "\n".join(lines) + "\n")
+    write_json(report_dir / "seeds.json", rows)
     return path
 
 
@@ -137,9 +135,7 @@ def _mark(out: Path, state: dict, stage: str) -> None:
     # older code) must not put its own copy back over it.
     if on_disk.get("preset") is not None:
         state["preset"] = on_disk["preset"]
-    tmp = out / "reproduce.json.tmp"
-    tmp.write_text(json.dumps(state, indent=1) + "\n")
-    tmp.replace(out / "reproduce.json")
+    write_json(out / "reproduce.json", state)
 
 
 def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] | None = None, workers: int = 2,
@@ -161,8 +157,8 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] | None = None, 
     from stereonav.datasets.collect import CollectConfig, collect
     from stereonav.evaluation.agents import make_agent
     from stereonav.evaluation.report import write_report
-    from stereonav.geometry.camera import CameraSpec
     from stereonav.evaluation.runner import evaluate, read_records, resolve_scenes
+    from stereonav.geometry.camera import CameraSpec
     from stereonav.sim.scenes import scenes_for_split
     from stereonav.train.run import train_method
 
@@ -231,7 +227,7 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] | None = None, 
 
                     raise StereoNavError(f"run {r.name} reads {ckpt}: train the {r.checkpoint_from} run first")
                 agent = make_agent(r.method, ckpt, CameraSpec(*preset.data.resolution), perception=r.perception)
-            evaluate(lambda: agent, r.report_as or r.name, scenes, n_eval, out / "eval" / r.name,
+            evaluate(lambda agent=agent: agent, r.report_as or r.name, scenes, n_eval, out / "eval" / r.name,
                      resolution=tuple(agent.camera.resolution), progress=progress,
                      max_steps=preset.eval.max_steps)
             _mark(out, state, f"eval:{r.name}")

@@ -16,13 +16,14 @@ from __future__ import annotations
 import json
 import os
 import time
+from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import Callable, Iterable
 
 import numpy as np
 
 from stereonav import constants as K
 from stereonav.agents import Agent
+from stereonav.atomic import write_lines
 
 EPISODES_FILE = "episodes.jsonl"
 
@@ -56,11 +57,7 @@ def read_records(path: Path) -> list[dict]:
 
 
 def _rewrite_clean(path: Path, records: list[dict]) -> None:
-    tmp = path.with_suffix(".jsonl.tmp")
-    with open(tmp, "w") as f:
-        for r in records:
-            f.write(json.dumps(r) + "\n")
-    os.replace(tmp, path)
+    write_lines(path, (json.dumps(r) for r in records))
 
 
 def run_episode(env, agent: Agent, episode, record_trajectory: bool = True,

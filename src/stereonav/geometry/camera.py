@@ -85,7 +85,7 @@ class CameraSpec:
         with np.errstate(divide="ignore"):
             return np.where(disparity > 0, self.fx * self.baseline / np.maximum(disparity, 1e-12), np.inf)
 
-    def with_resolution(self, width: int, height: int) -> "CameraSpec":
+    def with_resolution(self, width: int, height: int) -> CameraSpec:
         return CameraSpec(width, height, self.hfov_deg, self.baseline, self.mount_height, self.znear, self.zfar)
 
     def to_dict(self) -> dict:
@@ -104,6 +104,6 @@ class CameraSpec:
         }
 
     @classmethod
-    def from_dict(cls, d: dict) -> "CameraSpec":
+    def from_dict(cls, d: dict) -> CameraSpec:
         keys = ("width", "height", "hfov_deg", "baseline", "mount_height", "znear", "zfar")
         return cls(**{k: d[k] for k in keys if k in d})

@@ -46,8 +46,8 @@ def robot_to_world(points: np.ndarray, pose) -> np.ndarray:
     """Robot-frame (forward, left, height) points (N, 3) → odometry/world-frame (x, y, height)."""
     x, y, yaw = (float(p) for p in pose)
     c, s = math.cos(yaw), math.sin(yaw)
-    f, l = points[:, 0], points[:, 1]
-    return np.stack([x + c * f - s * l, y + s * f + c * l, points[:, 2]], axis=1)
+    fwd, left = points[:, 0], points[:, 1]
+    return np.stack([x + c * fwd - s * left, y + s * fwd + c * left, points[:, 2]], axis=1)
 
 
 def world_to_robot3(points: np.ndarray, pose) -> np.ndarray:

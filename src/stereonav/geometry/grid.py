@@ -48,7 +48,7 @@ class GridSpec:
     def x_min(self) -> float:
         return -self.extent / 2.0
 
-    def coarsen(self, n: int) -> "GridSpec":
+    def coarsen(self, n: int) -> GridSpec:
         """The grid of ``n`` voxels per side covering the same volume (for max-pooling)."""
         if self.n % n:
             raise ValueError(f"cannot pool a {self.n}³ grid to {n}³: {n} does not divide {self.n}")
@@ -63,7 +63,7 @@ class GridSpec:
         return {"n": self.n, "voxel_size": self.voxel_size, "floor_clearance": self.floor_clearance}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "GridSpec":
+    def from_dict(cls, d: dict) -> GridSpec:
         return cls(n=int(d["n"]), voxel_size=float(d["voxel_size"]), floor_clearance=float(d["floor_clearance"]))
 
 

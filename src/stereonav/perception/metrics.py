@@ -37,7 +37,7 @@ class Confusion:
     fn: int = 0
     tn: int = 0
 
-    def add(self, pred: np.ndarray, truth: np.ndarray, mask: np.ndarray | None = None) -> "Confusion":
+    def add(self, pred: np.ndarray, truth: np.ndarray, mask: np.ndarray | None = None) -> Confusion:
         """Count ``pred`` vs ``truth`` (bool arrays of one shape) where ``mask`` (broadcastable) is True."""
         pred = np.asarray(pred, dtype=bool)
         truth = np.asarray(truth, dtype=bool)

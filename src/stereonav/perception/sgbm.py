@@ -46,7 +46,7 @@ class SGBMParams:
         return asdict(self)
 
     @classmethod
-    def for_camera(cls, camera: CameraSpec, min_depth: float = 0.3, **kwargs) -> "SGBMParams":
+    def for_camera(cls, camera: CameraSpec, min_depth: float = 0.3, **kwargs) -> SGBMParams:
         """Enough disparity range to see down to ``min_depth`` metres with this camera."""
         d = camera.fx * camera.baseline / min_depth
         return cls(num_disparities=max(16, int(np.ceil(d / 16.0)) * 16), **kwargs)

@@ -18,7 +18,7 @@ import torch
 from torch import nn
 
 from stereonav.constants import ACTION, GOAL, LEFT, RIGHT, VOXELS, WAYPOINT
-from stereonav.perception.blocks import check_image_size, images_to_tensor, imagenet_normalize
+from stereonav.perception.blocks import check_image_size, imagenet_normalize, images_to_tensor
 from stereonav.perception.losses import max_pool_grid
 from stereonav.policy.action_head import decode, head_loss, head_outputs
 from stereonav.policy.configuration import PolicyConfig
@@ -57,7 +57,7 @@ class NavModel(nn.Module):
     def stage(self) -> str:
         return self.config.stage
 
-    def set_stage(self, stage: str) -> "NavModel":
+    def set_stage(self, stage: str) -> NavModel:
         if stage not in self.config.stages:
             raise ValueError(f"stage {stage!r} is not one of {self.config.stages} for method {self.method!r}")
         self.config.stage = stage

@@ -1,8 +1,8 @@
 """Checkpoints: a model's weights with its config, method and free-form extras, safe to load.
 
 A checkpoint is untrusted input: it is read with ``torch.load(weights_only=True)`` and holds only
-tensors and plain values (dicts, lists, str, numbers, bool, None). Written atomically (a temporary
-file in the same directory, then ``os.replace``) so a crash never leaves half a file.
+tensors and plain values (dicts, lists, str, numbers, bool, None). Written atomically
+(:mod:`stereonav.atomic`) so a crash never leaves half a file.
 
 Layout: ``{"format": "stereonav-checkpoint", "version": 1, "method": str, "config": dict,
 "state_dict": {name: tensor}, "extra": dict}``.
@@ -10,15 +10,14 @@ Layout: ``{"format": "stereonav-checkpoint", "version": 1, "method": str, "confi
 
 from __future__ import annotations
 
-import os
 import pickle
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import torch
 from torch import nn
 
+from stereonav.atomic import torch_save
 from stereonav.errors import CheckpointError
 from stereonav.geometry.grid import GridSpec
 
@@ -58,17 +57,7 @@ def save_checkpoint(path, model: nn.Module, config, method: str, extra: dict | N
         "state_dict": {k: v.detach().cpu() for k, v in model.state_dict().items()},
         "extra": extra,
     }
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            torch.save(payload, f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    torch_save(payload, path)
     return path
 
 

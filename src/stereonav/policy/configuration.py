@@ -100,7 +100,7 @@ class PolicyConfig:
         return out
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "PolicyConfig":
+    def from_dict(cls, d: dict[str, Any]) -> PolicyConfig:
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = set(d) - names
         if unknown:

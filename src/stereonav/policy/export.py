@@ -33,6 +33,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from stereonav.atomic import fsync_dir
 from stereonav.constants import EXPORT_FORMATS, GOAL, VOXELS, WAYPOINT
 from stereonav.errors import CheckpointError, StereoNavError
 from stereonav.methods import get_method, method_names
@@ -146,6 +147,7 @@ def export_onnx(model: nn.Module, method: str, out: str | Path, parity_batches=N
             meta["parity"] = parity(fast, OnnxModel(tmp), batches)
             (tmp / "export.json").write_text(json.dumps(meta, indent=1) + "\n")
         os.replace(tmp, out)
+        fsync_dir(out.parent)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
@@ -165,7 +167,7 @@ def _export(module: nn.Module, args: tuple, path: Path, input_names, output_name
                           output_names=list(output_names), dynamo=True, external_data=False)
 
 
-def parity(torch_model: nn.Module, onnx_model: "OnnxModel", batches) -> dict:
+def parity(torch_model: nn.Module, onnx_model: OnnxModel, batches) -> dict:
     """Worst differences between the torch and ONNX runtimes over ``batches``: h_o, voxels, actions."""
     h_err, vox_err, act_err, same = 0.0, 0.0, 0.0, 0
     for batch in batches:
@@ -244,7 +246,7 @@ class OnnxModel:
                                                 providers=["CPUExecutionProvider"])
         self.bf16 = False
 
-    def eval(self) -> "OnnxModel":
+    def eval(self) -> OnnxModel:
         return self
 
     @staticmethod

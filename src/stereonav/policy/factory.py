@@ -8,6 +8,7 @@ from torch import nn
 
 from stereonav.methods import get_method, learned_methods, resolve
 
+
 def _check(method: str):
     spec = get_method(method)
     if not spec.learned:

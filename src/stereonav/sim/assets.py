@@ -101,7 +101,7 @@ def portraits(split: str) -> tuple[str, ...]:
     return names[0::2] if split == "seen" else names[1::2]
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def mesh_extent(name: str) -> tuple[np.ndarray, np.ndarray]:
     """Bounding box (min, max) of an OBJ's vertices in its own units, axes converted to z-up.
 

@@ -491,7 +491,7 @@ class _Generator:
         yc0, yc1 = y0 + south, y0 + south + corridor
         self.walls += [Wall("x", yc0, x0, x1), Wall("x", yc1, x0, x1)]
         rects, labels = [], []
-        for side, (ya, yb), corridor_wall in (("s", (y0, yc0), 0), ("n", (yc1, y1), 1)):
+        for _side, (ya, yb), corridor_wall in (("s", (y0, yc0), 0), ("n", (yc1, y1), 1)):
             xs = [x0]
             open_plan = self.rng.random() < 0.35
             while not open_plan and x1 - xs[-1] > 2 * 2.5:

@@ -22,7 +22,13 @@ from stereonav.geometry.camera import CameraSpec
 from stereonav.geometry.robot import RobotSpec
 from stereonav.navigation.occupancy import OccupancyMap
 from stereonav.sim import gl
-from stereonav.sim.builder import GROUP_PROXY, GROUP_ROBOT, RENDER_GROUPS, BuiltScene, FLOOR_CLEARANCE, compile_scene, robot_top
+from stereonav.sim.builder import (
+    FLOOR_CLEARANCE,
+    RENDER_GROUPS,
+    BuiltScene,
+    compile_scene,
+    robot_top,
+)
 from stereonav.sim.raster import Footprint, rasterize
 from stereonav.sim.scenes import SceneSpec, get_scene
 
@@ -293,7 +299,7 @@ class World:
             self._render_ctx = None
         self._scn = None
 
-    def __enter__(self) -> "World":
+    def __enter__(self) -> World:
         return self
 
     def __exit__(self, *exc) -> None:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from stereonav.atomic import save_figure
+
 
 def _series(history: list[dict], section: str, key: str) -> tuple[list[int], list[float]]:
     xs, ys = [], []
@@ -72,8 +74,6 @@ def plot_curves(history: list[dict], path: str | Path, title: str = "") -> Path:
         fig.suptitle(title)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp.png")
-    fig.savefig(tmp, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
-    tmp.replace(path)
     return path

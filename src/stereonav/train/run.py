@@ -6,13 +6,13 @@ Kept apart from the CLI so that ``stereonav reproduce`` and notebooks call the s
 from __future__ import annotations
 
 import json
-import os
 import random
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 from stereonav import __version__
+from stereonav.atomic import write_json
 from stereonav.configs import Preset, to_dict
 from stereonav.errors import CheckpointError, DatasetError
 
@@ -175,9 +175,7 @@ def train_method(*, method: str, data: Path, out: Path, preset: Preset, modular:
                 elif not resume and (out / "checkpoints" / "last.pt").exists():
                     raise CheckpointError(f"{out} holds a run: pass --resume to continue it, or choose another --out")
                 out.mkdir(parents=True, exist_ok=True)
-                tmp = config_path.with_name("config.json.tmp")
-                tmp.write_text(json.dumps(config, indent=1) + "\n")
-                os.replace(tmp, config_path)
+                write_json(config_path, config)
             except CheckpointError as exc:
                 problem = str(exc)
         problem = broadcast_object(problem, dist)  # every process stops on rank 0's verdict

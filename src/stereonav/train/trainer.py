@@ -34,7 +34,6 @@ from __future__ import annotations
 import contextlib
 import json
 import math
-import os
 import random
 import time
 from collections.abc import Callable, Sequence
@@ -46,6 +45,7 @@ import torch
 from torch import nn
 from torch.utils.data import DataLoader, Dataset, DistributedSampler, Subset
 
+from stereonav.atomic import torch_save, write_lines
 from stereonav.configs import TrainConfig
 from stereonav.errors import CheckpointError
 from stereonav.train.distributed import DistInfo, all_reduce_sum, barrier
@@ -77,12 +77,7 @@ def default_export(path: Path, model: nn.Module, extra: dict) -> None:
     _atomic_save({"model": model.state_dict(), "extra": extra}, path)
 
 
-def _atomic_save(obj, path: Path) -> None:
-    """``torch.save`` through a temporary file, so a kill mid-write never leaves a torn checkpoint."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
+_atomic_save = torch_save  # a kill mid-write never leaves a torn checkpoint
 
 
 def _to_device(batch: dict, device: torch.device) -> dict:
@@ -353,9 +348,7 @@ class RunPaths:
 
 
 def _write_metrics(path: Path, history: list[dict]) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text("".join(json.dumps(r) + "\n" for r in history))
-    os.replace(tmp, path)
+    write_lines(path, (json.dumps(r) for r in history))
 
 
 def fit(

@@ -46,13 +46,13 @@ class DepthAnythingAdapter(nn.Module):
                 p.requires_grad_(False)
 
     @classmethod
-    def from_config(cls, config, **kwargs) -> "DepthAnythingAdapter":
+    def from_config(cls, config, **kwargs) -> DepthAnythingAdapter:
         """A randomly initialised model from a ``DepthAnythingConfig`` (tests, or training from scratch)."""
         tf = _transformers()
         return cls(tf.DepthAnythingForDepthEstimation(config), **kwargs)
 
     @classmethod
-    def from_pretrained(cls, path: str, **kwargs) -> "DepthAnythingAdapter":
+    def from_pretrained(cls, path: str, **kwargs) -> DepthAnythingAdapter:
         """Local weights only, e.g. a snapshot of ``depth-anything/Depth-Anything-V2-Small-hf``."""
         tf = _transformers()
         try:

@@ -18,7 +18,13 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from stereonav.perception.blocks import MSNET_WIDTHS, MobileFeatureExtractor, MobileV2Residual3D, conv_bn_3d, pad_to_multiple
+from stereonav.perception.blocks import (
+    MSNET_WIDTHS,
+    MobileFeatureExtractor,
+    MobileV2Residual3D,
+    conv_bn_3d,
+    pad_to_multiple,
+)
 from stereonav.perception.msnet3d.configuration import MSNet3DConfig
 
 

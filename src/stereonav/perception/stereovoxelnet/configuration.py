@@ -102,7 +102,7 @@ class StereoVoxelNetConfig:
         }
 
     @classmethod
-    def from_dict(cls, d: dict) -> "StereoVoxelNetConfig":
+    def from_dict(cls, d: dict) -> StereoVoxelNetConfig:
         return cls(**d)
 
 
