@@ -24,7 +24,7 @@ DEFAULT_OUT = Path(__file__).resolve().parents[1] / "src/stereonav/assets/checkp
 
 def _action_difference(original: Path, exported: dict) -> float:
     """Max |Δ(v, ω)| between the run's model and the exported payload on one random batch."""
-    from stereonav.bench.models import _batch
+    from stereonav.evaluation.cost import _batch
     from stereonav.policy.checkpoint import load_checkpoint
     from stereonav.policy.factory import build_model, make_config
 

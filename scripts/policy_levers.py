@@ -62,7 +62,7 @@ def run(cmd: list[str], log: Path) -> None:
 
 
 def table(out: Path) -> list[dict]:
-    from stereonav.evaluation.metrics import record_difficulty
+    from stereonav.envs.metrics import record_difficulty
 
     rows = []
     for row_dir in sorted(p for p in out.iterdir() if p.is_dir()):

@@ -13,7 +13,12 @@ import numpy as np
 import pytest
 
 from stereonav.datasets import schema as S
-from stereonav.datasets.collect import (
+from stereonav.datasets.reader import episode_files, scan_episodes, temporary_files
+from stereonav.datasets.validate import validate_dataset
+from stereonav.errors import DatasetError, StereoNavError
+from stereonav.navigation.geodesic import geodesic_distance
+from stereonav.navigation.synthetic import rooms_map
+from stereonav.pipeline.collect import (
     CollectConfig,
     episode_rng,
     overlaps_evaluation,
@@ -21,11 +26,6 @@ from stereonav.datasets.collect import (
     resolve_scenes,
     sample_demo_episode,
 )
-from stereonav.datasets.reader import episode_files, scan_episodes, temporary_files
-from stereonav.datasets.validate import validate_dataset
-from stereonav.errors import DatasetError, StereoNavError
-from stereonav.navigation.geodesic import geodesic_distance
-from stereonav.navigation.synthetic import rooms_map
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -150,9 +150,9 @@ def test_sigkill_then_resume_leaves_whole_unique_episodes(tmp_path):
     assert not any(w.message for w in report.warnings if "split.json" in w.file and "not listed" in w.message)
 
     # each episode is the function of its id that an uninterrupted run would have written
-    from stereonav.datasets.collect import eval_starts_goals
     from stereonav.datasets.reader import EpisodeReader
     from stereonav.geometry.camera import CameraSpec
+    from stereonav.pipeline.collect import eval_starts_goals
     from stereonav.sim.world import World
 
     world = World(CameraSpec(64, 48))
@@ -184,7 +184,7 @@ class _ListQueue(list):
 
 
 def test_worker_discards_failed_attempts_and_names_the_episode(tmp_path):
-    from stereonav.datasets import collect as C
+    from stereonav.pipeline import collect as C
 
     out = tmp_path / "d"
     cfg = CollectConfig(scenes=("apartment_0",), episodes_per_scene=1, resolution=(64, 48), max_steps=3,
@@ -222,9 +222,9 @@ def _label_mismatch(path) -> float:
 def test_dagger_round_lets_the_model_drive_and_the_expert_label(tmp_path):
     import torch
 
-    from stereonav.datasets import collect as C
     from stereonav.datasets.reader import read_meta
     from stereonav.geometry import CameraSpec
+    from stereonav.pipeline import collect as C
     from stereonav.policy import build_model
     from stereonav.policy.checkpoint import save_checkpoint
 

@@ -84,7 +84,7 @@ def test_snn_export_matches_pytorch_on_rendered_frames(tmp_path):
 def test_onnx_agent_drives_as_the_torch_agent(tmp_path):
     from stereonav.envs import PointNavEnv
     from stereonav.envs.episodes import load_episodes
-    from stereonav.evaluation.agents import make_agent
+    from stereonav.pipeline.agents import make_agent
 
     torch.manual_seed(0)
     model = build_model("gt-grid", camera=CAM, policy_grid=16, guidance="waypoint", head="classification",

@@ -10,7 +10,6 @@ import pytest
 
 from stereonav import constants as K
 from stereonav.datasets import schema as S
-from stereonav.datasets.collect import CollectConfig, prepare_output
 from stereonav.datasets.reader import DatasetReader, EpisodeReader, episode_files
 from stereonav.datasets.synthetic import synthetic_frame
 from stereonav.datasets.torch_dataset import DemoDataset
@@ -20,6 +19,7 @@ from stereonav.errors import DatasetError
 from stereonav.geometry.camera import CameraSpec
 from stereonav.geometry.grid import GridSpec, voxelize_depth
 from stereonav.geometry.robot import RobotSpec
+from stereonav.pipeline.collect import CollectConfig, prepare_output
 
 CAM = CameraSpec(64, 48)
 GRID = GridSpec()
@@ -32,7 +32,7 @@ class _ListQueue(list):
 
 def _collect_in_process(out, cfg: CollectConfig, index: int = 0, scene: str = SCENE) -> dict:
     """The worker's code for one episode, run in this process (no spawn: seconds, not tens)."""
-    from stereonav.datasets import collect as C
+    from stereonav.pipeline import collect as C
 
     prepare_output(out, cfg, resume=(out / S.META_FILE).exists())
     C._init_worker(str(out), cfg.to_dict(), _ListQueue())
@@ -209,8 +209,8 @@ def test_config_checks():
 def test_dagger_on_a_grid_dataset_refuses_a_model_that_drives_from_images(tmp_path):
     import torch
 
-    from stereonav.datasets.collect import collect
     from stereonav.errors import StereoNavError
+    from stereonav.pipeline.collect import collect
     from stereonav.policy import build_model
     from stereonav.policy.checkpoint import save_checkpoint
 
@@ -269,8 +269,8 @@ def test_dart_executes_noisy_actions_and_stores_the_experts_labels(tmp_path):
 
 # -- extra training scenes ---------------------------------------------------------------------------
 def test_extra_scenes_are_seen_style_deterministic_and_new(tmp_path):
-    from stereonav.datasets.collect import resolve_scenes
     from stereonav.errors import StereoNavError, UnknownSceneError
+    from stereonav.pipeline.collect import resolve_scenes
     from stereonav.sim.scenes import EXTRA_SPLIT, SCENE_NAMES, get_scene
 
     assert resolve_scenes(["seen", "extra:2", "proc_apartment_1"])[-2:] == ["proc_apartment_0", "proc_apartment_1"]

@@ -1,4 +1,4 @@
-"""Waypoint guidance (stereonav.navigation.guidance): the expert's targets in training, the planner's at deployment."""
+"""Waypoint guidance (stereonav.expert.guidance): the expert's targets in training, the planner's at deployment."""
 
 from __future__ import annotations
 
@@ -8,13 +8,13 @@ import torch
 
 from stereonav import constants as K
 from stereonav.datasets import schema as S
-from stereonav.datasets.collect import CollectConfig
 from stereonav.datasets.reader import EpisodeReader, episode_files
 from stereonav.expert.agent import ExpertAgent, ExpertConfig
+from stereonav.expert.guidance import PathGuide, expert_waypoints
 from stereonav.geometry.grid import GridSpec
-from stereonav.navigation.guidance import PathGuide, expert_waypoints
 from stereonav.navigation.occupancy import OccupancyMap
 from stereonav.navigation.planner_agent import GroundTruthVoxels, PlannerConfig
+from stereonav.pipeline.collect import CollectConfig
 
 
 def _wall_map() -> OccupancyMap:
@@ -223,7 +223,7 @@ def test_init_from_copies_matching_weights_and_names_the_rest(tmp_path):
 
 def test_odometry_noise_reaches_the_guide_and_is_refused_where_nothing_maps(tmp_path):
     from stereonav.errors import StereoNavError
-    from stereonav.evaluation.agents import make_agent
+    from stereonav.pipeline.agents import make_agent
     from stereonav.policy.checkpoint import save_checkpoint
     from stereonav.policy.factory import build_model
 

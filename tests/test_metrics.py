@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from stereonav.evaluation.metrics import (
+from stereonav.envs.metrics import (
     SUCCESS_DISTANCE,
     aggregate,
     aggregate_by_split,
@@ -116,7 +116,7 @@ def test_aggregate_by_split_pools_seen_and_novel():
 
 
 def test_difficulty_buckets_at_and_around_the_edges():
-    from stereonav.evaluation.metrics import DIFFICULTY_BUCKETS, difficulty_bucket
+    from stereonav.envs.metrics import DIFFICULTY_BUCKETS, difficulty_bucket
 
     straight, bend, winding = DIFFICULTY_BUCKETS
     assert difficulty_bucket(5.0, 5.0) == straight
@@ -131,7 +131,7 @@ def test_difficulty_buckets_at_and_around_the_edges():
 
 
 def test_aggregate_by_difficulty_groups_records_by_their_start_goal_ratio():
-    from stereonav.evaluation.metrics import aggregate_by_difficulty
+    from stereonav.envs.metrics import aggregate_by_difficulty
 
     def rec(geo, goal_x, success):
         return {"scene": "s", "episode_id": "e", "geodesic_distance": geo, "start": [0.0, 0.0, 0.0],

@@ -72,7 +72,7 @@ def test_optimised_snn_matches_the_original_fp32_exactly_and_bf16_closely():
 
 
 def test_grid_size_cost_is_the_snn_built_on_each_grid():
-    from stereonav.bench.models import grid_size_cost
+    from stereonav.evaluation.cost import grid_size_cost
 
     cam = CameraSpec(96, 54)
     cost = grid_size_cost(cam, sizes=(64, 16, 4))

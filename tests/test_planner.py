@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from stereonav.geometry.camera import CameraSpec
-from stereonav.geometry.grid import GridSpec, voxelize_points
+from stereonav.geometry.grid import GridSpec, column_ranges, obstacle_columns, voxelize_points
 from stereonav.geometry.robot import RobotSpec, integrate_unicycle
 from stereonav.navigation import planner as P
 from stereonav.navigation.collision import footprint_collides
@@ -53,10 +53,10 @@ def test_obstacle_columns_ignore_voxels_above_the_robot():
     vox = np.zeros(GRID.shape, dtype=np.uint8)
     vox[10, 2, 20] = 1  # 0.2–0.3 m up: the robot hits it
     vox[40, 30, 20] = 1  # 3 m up: it cannot
-    cols = P.obstacle_columns(vox, GRID, top=0.55)
+    cols = obstacle_columns(vox, GRID, top=0.55)
     assert cols[10, 20] and not cols[40, 20] and cols.sum() == 1
     with pytest.raises(ValueError, match="cubic"):
-        P.obstacle_columns(np.zeros((4, 4, 5)), GRID, 0.55)
+        obstacle_columns(np.zeros((4, 4, 5)), GRID, 0.55)
 
 
 def test_a_voxel_lands_at_its_robot_frame_place():
@@ -92,7 +92,7 @@ def test_map_of_a_static_scene_does_not_depend_on_the_order_of_the_frames():
         m = P.EvidenceMap(size=12.0, resolution=0.05)
         for i in order:
             pose, vox = frames[i]
-            cols = P.obstacle_columns(vox, GRID, 0.55)
+            cols = obstacle_columns(vox, GRID, 0.55)
             hit = P.robot_to_map(pose, P.columns_to_robot_points(cols, GRID, OFFSET, 0.05))
             seen = P.visible_free_columns(cols, GRID, math.radians(90), 0.9)
             free = P.robot_to_map(pose, P.columns_to_robot_points(seen, GRID, OFFSET, 0.05))
@@ -256,8 +256,8 @@ def test_planner_reaches_a_goal_behind_a_wall_without_touching_it():
 
 def test_make_agent_builds_the_planner_per_perception_and_refuses_bad_combinations():
     from stereonav.errors import StereoNavError
-    from stereonav.evaluation.agents import make_agent
     from stereonav.navigation.planner_agent import planner_row
+    from stereonav.pipeline.agents import make_agent
 
     gt = make_agent("planner")
     assert isinstance(gt, PlannerAgent) and gt.needs == ("voxels",) and not gt.privileged
@@ -281,7 +281,7 @@ def test_max_range_drops_far_voxels_from_the_map():
     for agent in (near, full):
         agent.observe(np.zeros(3), vox)
     assert near.map.hits.sum() == 4 and full.map.hits.sum() == 8  # 2 × 2 cells per voxel
-    assert P.column_ranges(GRID)[32, 50] == pytest.approx(math.hypot(0.05, 5.05))
+    assert column_ranges(GRID)[32, 50] == pytest.approx(math.hypot(0.05, 5.05))
 
 
 def test_without_memory_the_map_holds_the_current_frame_only():

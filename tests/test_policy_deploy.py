@@ -111,7 +111,7 @@ def test_closed_loop_policy_turns_toward_goals_on_both_sides(tmp_path, side):
     from stereonav.envs import PointNavEnv
     from stereonav.envs.episode import Episode
     from stereonav.envs.episodes import load_episodes
-    from stereonav.evaluation.agents import make_agent
+    from stereonav.pipeline.agents import make_agent
     from stereonav.policy.checkpoint import save_checkpoint
     from stereonav.train.trainer import recalibrate_batchnorm as recal
 

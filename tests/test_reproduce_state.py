@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from stereonav.evaluation.reproduce import RUNS, _mark, _state
+from stereonav.pipeline.reproduce import RUNS, _mark, _state
 
 
 def test_mark_keeps_stages_another_process_finished(tmp_path):
@@ -47,7 +47,7 @@ def test_run_names_are_unique_and_main_table_methods_reported():
 
 def test_planner_runs_need_no_demonstrations_and_planner_snn_needs_the_snn_model(tmp_path):
     from stereonav.errors import StereoNavError
-    from stereonav.evaluation.reproduce import reproduce
+    from stereonav.pipeline.reproduce import reproduce
 
     run = next(r for r in RUNS if r.name == "planner-snn")
     with pytest.raises(StereoNavError, match="train the snn run first"):
@@ -57,7 +57,7 @@ def test_planner_runs_need_no_demonstrations_and_planner_snn_needs_the_snn_model
 
 def test_cost_table_from_bench_rows_feeds_the_report():
     from stereonav.evaluation.report import cost_table_markdown
-    from stereonav.evaluation.reproduce import _cost_table
+    from stereonav.pipeline.reproduce import _cost_table
 
     bench = {"threads": 2, "load_average_start": [0.5], "load_average_end": [0.7], "rows": [
         {"method": "snn", "resolution": "336x188", "params_m": 1.15, "macs_g": 4.0,
@@ -88,7 +88,7 @@ def test_bad_thread_and_step_counts_are_refused_before_anything_is_written(tmp_p
 def test_seeds_add_copies_of_the_cheap_runs_and_a_seed_table(tmp_path):
     import json
 
-    from stereonav.evaluation.reproduce import RUNS, seed_table, with_seeds, write_seed_table
+    from stereonav.pipeline.reproduce import RUNS, seed_table, with_seeds, write_seed_table
 
     runs = with_seeds(RUNS, [0, 1, 2, 1], preset_seed=0)
     names = [r.name for r in runs]

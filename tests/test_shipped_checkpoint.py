@@ -6,7 +6,7 @@ import torch
 
 from stereonav import constants as K
 from stereonav.errors import CheckpointError
-from stereonav.evaluation.agents import make_agent, shipped_checkpoint
+from stereonav.pipeline.agents import make_agent, shipped_checkpoint
 from stereonav.policy.checkpoint import load_checkpoint
 
 

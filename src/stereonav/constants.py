@@ -25,7 +25,7 @@ VAL = "val"
 # ``planner`` is the classical reference (no learning) on one of these voxel sources; its results
 # are recorded and reported as ``planner-<source>`` (stereonav.navigation.planner_agent).
 PLANNER_PERCEPTIONS = ("gt", "sgbm", "snn")
-# What a policy reads besides the goal: nothing (the paper) or a path waypoint (stereonav.navigation.guidance).
+# What a policy reads besides the goal: nothing (the paper) or a path waypoint (stereonav.expert.guidance).
 GUIDANCES = ("none", "waypoint")
 # The formats `stereonav export` writes (which methods it can export: MethodSpec.exportable).
 EXPORT_FORMATS = ("onnx",)

@@ -82,8 +82,8 @@ def run(
 ) -> dict:
     """Collect a few episodes, then read them back; returns the numbers of :func:`format_table`."""
     from stereonav import constants as K
-    from stereonav.datasets.collect import CollectConfig, collect, resolve_scenes
     from stereonav.datasets.validate import dataset_info
+    from stereonav.pipeline.collect import CollectConfig, collect, resolve_scenes
 
     scene = scene or resolve_scenes(["seen"])[0]
     episodes = 2 * workers if quick else 4 * workers

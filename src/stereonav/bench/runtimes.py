@@ -35,7 +35,7 @@ def build_source(source: dict):
 
 def _child(runtime: str, source: dict, export_dir: str | None, calls: int, threads: int) -> float:
     """In a fresh process: median seconds of ``calls`` batch-1 ``predict_action`` calls under ``runtime``."""
-    from stereonav.bench.models import _batch, time_call
+    from stereonav.evaluation.cost import _batch, time_call
 
     torch.set_num_threads(threads)
     model = build_source(source)
@@ -114,8 +114,8 @@ def time_runtimes(source: dict, rounds: int = 3, calls: int = 10, threads: int =
 
 
 def run(quick: bool = False, resolutions=((336, 188), (672, 376))) -> dict:
-    from stereonav.bench.models import _loadavg
-    from stereonav.evaluation.agents import shipped_checkpoint
+    from stereonav.evaluation.cost import _loadavg
+    from stereonav.pipeline.agents import shipped_checkpoint
     from stereonav.policy.checkpoint import read_checkpoint
 
     shipped = shipped_checkpoint("snn")

@@ -42,7 +42,7 @@ def machine_info() -> dict:
 
 def run(args: argparse.Namespace) -> int:
     if args.methods:
-        from stereonav.bench.models import METHODS
+        from stereonav.evaluation.cost import METHODS
 
         unknown = [m for m in args.methods if m not in METHODS]
         if unknown:

@@ -8,16 +8,22 @@ import sys
 
 
 def configure(p: argparse.ArgumentParser) -> None:
+    from stereonav.cli.options import add_camera_option, add_preset_option
+
+    add_preset_option(p, "the size, camera, episodes per scene and step limit of the collection")
     p.add_argument("--scenes", nargs="+", default=["seen"],
                    help="'seen', 'extra:N' (N extra seen-style training scenes proc_apartment_0..N-1) or "
                         "scene names (novel scenes are refused)")
-    p.add_argument("--episodes-per-scene", type=int, required=True, metavar="N", help="episodes 0..N-1 of every scene")
+    p.add_argument("--episodes-per-scene", type=int, default=None, metavar="N",
+                   help="episodes 0..N-1 of every scene (default: the preset's)")
     p.add_argument("--out", required=True, help="dataset directory (created; with --resume, continued)")
     p.add_argument("--workers", type=int, default=2, metavar="K", help="worker processes, each with its own renderer")
     p.add_argument("--resume", action="store_true", help="continue a dataset: write only the missing episode ids")
-    p.add_argument("--resolution", type=int, nargs=2, default=(336, 188), metavar=("W", "H"), help="image size")
+    p.add_argument("--resolution", type=int, nargs=2, default=None, metavar=("W", "H"),
+                   help="image size (default: the preset's)")
+    add_camera_option(p)
     p.add_argument("--seed", type=int, default=0, help="seed of the demonstration episodes (not the evaluation ones)")
-    p.add_argument("--max-steps", type=int, default=500, help="step limit of an episode")
+    p.add_argument("--max-steps", type=int, default=None, help="step limit of an episode (default: the preset's)")
     p.add_argument("--control-period", type=float, default=0.2, help="seconds per control step")
     p.add_argument("--expert-controller", choices=("pursuit", "proportional"), default="pursuit",
                    help="the expert's controller: the pursuit follower with turn-in-place hysteresis (default) "
@@ -47,7 +53,7 @@ def _dataset_settings(args: argparse.Namespace) -> dict:
     from pathlib import Path
 
     from stereonav.datasets import schema as S
-    from stereonav.datasets.collect import LEGACY_CONFIG
+    from stereonav.pipeline.collect import LEGACY_CONFIG
 
     given = {"modality": args.modality, "store_depth": args.store_depth,
              "dart_noise": None if args.dart_noise is None else tuple(args.dart_noise)}
@@ -64,17 +70,23 @@ def _dataset_settings(args: argparse.Namespace) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
-    from stereonav.datasets.collect import CollectConfig, collect, resolve_scenes
+    from stereonav.cli.options import resolve_camera
+    from stereonav.configs import get_preset
+    from stereonav.geometry.camera import CameraSpec
+    from stereonav.pipeline.collect import CollectConfig, collect, resolve_scenes
 
+    preset = get_preset(args.preset)
     scenes = resolve_scenes(args.scenes, allow_novel=args.allow_novel)
     inherited = _dataset_settings(args)
     try:
+        camera = resolve_camera(preset, args.resolution, args.camera)
         config = CollectConfig(
             scenes=tuple(scenes),
-            episodes_per_scene=args.episodes_per_scene,
-            resolution=(int(args.resolution[0]), int(args.resolution[1])),
+            episodes_per_scene=args.episodes_per_scene or preset.data.episodes_per_scene,
+            resolution=camera.resolution,
+            camera=camera if camera != CameraSpec(*camera.resolution) else None,
             seed=args.seed,
-            max_steps=args.max_steps,
+            max_steps=args.max_steps or preset.data.max_steps,
             control_period=args.control_period,
             expert_controller=args.expert_controller,
             dagger_checkpoint=args.dagger,

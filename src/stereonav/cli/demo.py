@@ -19,7 +19,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=Path("stereonav_demo"), help="output directory")
     p.add_argument("--scenes", nargs="+", default=list(DEFAULT_SCENES), help="scenes to drive in (novel by default)")
     p.add_argument("--episodes-per-scene", type=int, default=1, help="fixed episodes per scene")
-    from stereonav.evaluation.agents import shipped_methods
+    from stereonav.pipeline.agents import shipped_methods
 
     p.add_argument("--method", choices=shipped_methods(), default="snn",
                    help="snn: StereoVoxelNet from the stereo pair; gt-grid: the policy on ground-truth voxels "
@@ -154,10 +154,10 @@ def run(args: argparse.Namespace) -> int:
     from stereonav import constants as K
     from stereonav.envs import PointNavEnv
     from stereonav.envs.episodes import episodes_for_scene
-    from stereonav.evaluation.agents import make_agent
     from stereonav.evaluation.report import plot_scene_trajectories
     from stereonav.evaluation.runner import run_episode
     from stereonav.evaluation.summary import format_summary, summarize
+    from stereonav.pipeline.agents import make_agent
     from stereonav.sim.scenes import get_scene
     from stereonav.sim.world import World
 
@@ -170,7 +170,7 @@ def run(args: argparse.Namespace) -> int:
     frames, durations, records = [], [], []
     try:
         for scene in args.scenes:
-            env = PointNavEnv(scene=scene, resolution=camera.resolution, world=world, max_steps=args.max_steps,
+            env = PointNavEnv(scene=scene, camera=camera, world=world, max_steps=args.max_steps,
                               with_voxels=gt)
             for ep in episodes_for_scene(scene, args.episodes_per_scene, world=world):
                 last: dict = {}

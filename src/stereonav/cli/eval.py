@@ -28,14 +28,18 @@ def configure(p: argparse.ArgumentParser) -> None:
                    help="test: the fixed episodes (final numbers only); val: validation episodes from their own "
                         "seed stream, for choosing recipes (with --scenes val: the seen scenes and six procedural "
                         "ones; docs/policy.md)")
-    p.add_argument("--episodes-per-scene", type=int, default=10, help="episodes per scene (the fixed ones, in order)")
+    from stereonav.cli.options import add_preset_option
+
+    add_preset_option(p, "episodes per scene and the step limit")
+    p.add_argument("--episodes-per-scene", type=int, default=None,
+                   help="episodes per scene (the fixed ones, in order; default: the preset's)")
     p.add_argument("--out", required=True, type=Path, help="output directory (resumes if it holds episodes.jsonl)")
     p.add_argument("--resolution", nargs=2, type=int, default=None, metavar=("W", "H"),
                    help="camera resolution (default: the checkpoint's, else 336 188)")
     p.add_argument("--collisions", choices=("end", "continue"), default="end",
                    help="end: a collision ends the episode as a failure (the default; docs/conventions.md); continue: the "
                         "colliding step is refused and counted, the episode goes on (the robot may turn away)")
-    p.add_argument("--max-steps", type=int, default=500, help="step limit of an episode")
+    p.add_argument("--max-steps", type=int, default=None, help="step limit of an episode (default: the preset's)")
     p.add_argument("--runtime", choices=("torch", "onnx", "openvino"), default="torch",
                    help="how a learned agent's network runs: torch, or ONNX Runtime / OpenVINO on an export "
                         "directory (`stereonav export`; a .pt checkpoint is exported first); needs "
@@ -48,11 +52,17 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from stereonav.configs import get_preset
     from stereonav.errors import StereoNavError
-    from stereonav.evaluation.agents import make_agent
     from stereonav.evaluation.runner import evaluate, resolve_scenes
     from stereonav.evaluation.summary import format_summary, summarize
+    from stereonav.pipeline.agents import make_agent
 
+    preset = get_preset(args.preset)
+    if args.episodes_per_scene is None:
+        args.episodes_per_scene = preset.eval.episodes_per_scene
+    if args.max_steps is None:
+        args.max_steps = preset.eval.max_steps
     if args.episodes_per_scene < 1:
         raise StereoNavError("--episodes-per-scene must be at least 1")
     if args.max_steps < 1:
@@ -71,17 +81,16 @@ def run(args: argparse.Namespace) -> int:
                        perception=args.perception,
                        odometry_noise=tuple(args.odometry_noise) if args.odometry_noise else None,
                        runtime=args.runtime)
-    camera = agent.camera or CameraSpec()
+    camera = agent.camera or (CameraSpec(*args.resolution) if args.resolution else CameraSpec())
     if args.resolution and tuple(args.resolution) != camera.resolution:
         raise StereoNavError(f"--resolution {args.resolution[0]} {args.resolution[1]}: the {args.method} checkpoint "
                              f"was trained at {camera.width}x{camera.height}")
-    resolution = camera.resolution
     spec = get_method(args.method)
     row = args.method
     if spec.perceptions:  # one report row per voxel source: planner-gt, planner-sgbm, ...
         row = f"{args.method}-{args.perception or spec.perceptions[0]}"
     records = evaluate(
-        lambda: agent, row, scenes, args.episodes_per_scene, args.out, resolution=resolution,
+        lambda: agent, row, scenes, args.episodes_per_scene, args.out, camera=camera,
         progress=not args.no_progress and not args.json,
         end_on_collision=args.collisions == "end", max_steps=args.max_steps, episode_set=args.episode_set,
     )
@@ -91,7 +100,8 @@ def run(args: argparse.Namespace) -> int:
     if spec.perceptions:
         summary["perception"] = args.perception or spec.perceptions[0]
     summary["checkpoint"] = str(args.checkpoint) if args.checkpoint else None
-    summary["resolution"] = list(resolution)
+    summary["resolution"] = list(camera.resolution)
+    summary["camera"] = camera.to_dict()
     summary["collisions"] = args.collisions
     summary["max_steps"] = args.max_steps
     summary["episode_set"] = args.episode_set

@@ -39,7 +39,7 @@ def parity_frames(model, method: str, scene: str, n: int) -> list[dict]:
     cfg = model.config
     guided = getattr(cfg, "guidance", "none") == "waypoint"
     with_voxels = K.VOXELS in get_method(method).observes
-    env = PointNavEnv(scene, resolution=cfg.camera.resolution, with_voxels=with_voxels, max_steps=10 * n)
+    env = PointNavEnv(scene, camera=cfg.camera, with_voxels=with_voxels, max_steps=10 * n)
     frames = []
     try:
         episode = load_episodes(scene)[0]
@@ -62,7 +62,7 @@ def parity_frames(model, method: str, scene: str, n: int) -> list[dict]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from stereonav.evaluation.agents import shipped_checkpoint
+    from stereonav.pipeline.agents import shipped_checkpoint
     from stereonav.policy.checkpoint import load_checkpoint
     from stereonav.policy.export import export_onnx
 

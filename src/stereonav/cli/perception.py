@@ -32,7 +32,7 @@ def run(args: argparse.Namespace) -> int:
 
     checkpoint = args.checkpoint
     if args.source == "snn" and checkpoint is None:
-        from stereonav.evaluation.agents import shipped_checkpoint
+        from stereonav.pipeline.agents import shipped_checkpoint
 
         checkpoint = shipped_checkpoint("snn")
     if not (args.data / "meta.json").is_file():

@@ -36,8 +36,8 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from stereonav.errors import StereoNavError
-    from stereonav.evaluation.reproduce import reproduce
     from stereonav.methods import reproduction_runs
+    from stereonav.pipeline.reproduce import reproduce
 
     all_runs = reproduction_runs()
     if args.list_runs:

@@ -27,6 +27,15 @@ class DataConfig:
     """Which scenes demonstrations come from (only ``seen`` ever, by the paper's protocol)."""
     max_steps: int = 500
     """Step limit of an episode (Habitat's 500)."""
+    camera: dict = field(default_factory=dict)
+    """Fields of the stereo camera besides its size (``hfov_deg``, ``baseline``, ``mount_height``;
+    :class:`~stereonav.geometry.camera.CameraSpec`); empty = the ZED-like default."""
+
+    def camera_spec(self):
+        """The camera this preset renders, collects and trains with."""
+        from stereonav.geometry.camera import CameraSpec
+
+        return CameraSpec(*self.resolution, **self.camera)
 
 
 @dataclass(frozen=True)

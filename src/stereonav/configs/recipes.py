@@ -11,7 +11,7 @@ optimisation: a batch of 128 stereo pairs does not fit this machine's memory for
 * ``ours`` — what the lever study measured to work (docs/policy.md): LayerNorm instead of
   BatchNorm, a classification head over joint (v, ω) bins, and on ground-truth grids waypoint
   guidance (the policy also reads a waypoint on the planner's A* path over its odometry-fused
-  map: :mod:`stereonav.navigation.guidance`) and batches of 128 over every frame with a cosine
+  map: :mod:`stereonav.expert.guidance`) and batches of 128 over every frame with a cosine
   schedule and weight decay.
 """
 

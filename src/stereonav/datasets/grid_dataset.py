@@ -11,7 +11,7 @@ odometry (:class:`~stereonav.geometry.fusion.GridFusion`), exactly as the deploy
 them step by step.
 
 With ``guidance="waypoint"`` a sample also holds ``waypoint`` float32 (3,): the point the
-expert steered to at that frame (:func:`~stereonav.navigation.guidance.expert_waypoints`, a replay
+expert steered to at that frame (:func:`~stereonav.expert.guidance.expert_waypoints`, a replay
 of the expert over the recorded poses on the scene's map from the scene registry). The replay
 costs ~1 ms a frame, so the waypoints are cached in ``ROOT/derived/expert_waypoints.npz``, keyed
 by episode file and checked against its frame count.
@@ -127,8 +127,8 @@ def load_expert_waypoints(root: Path, episodes, meta: dict, progress: bool = Fal
 
     from tqdm import tqdm
 
-    from stereonav.datasets.collect import collection_expert_config
-    from stereonav.navigation.guidance import expert_waypoints
+    from stereonav.expert.agent import collection_expert_config
+    from stereonav.expert.guidance import expert_waypoints
     from stereonav.navigation.occupancy import OccupancyMap
     from stereonav.sim.scenes import MAP_RESOLUTION, get_scene
 

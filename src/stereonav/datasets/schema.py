@@ -32,7 +32,7 @@ Which of these an episode holds is the dataset's *modality* (meta.json ``modalit
 ``frame_keys``; :data:`MODALITIES`): ``stereo`` (the default) holds all of them; ``grid`` holds no
 RGB images and no depth (unless collected with ``--store-depth``), only what a policy trained on
 ground-truth grids reads. Datasets made before ``odometry`` existed lack it; readers derive it
-from ``pose`` (:func:`odometry_from_poses`), which is what it is in simulation.
+from ``pose`` (:func:`stereonav.geometry.frames.odometry_from_poses`), which is what it is in simulation.
 
 Episode attributes (``h5py`` attrs): see :data:`EPISODE_ATTRS`.
 """
@@ -45,6 +45,7 @@ import zlib
 import numpy as np
 
 from stereonav import constants as K
+from stereonav.geometry.frames import odometry_from_poses  # noqa: F401 — the schema's derived field
 
 FORMAT_NAME = "stereonav-demonstrations"
 FORMAT_VERSION = 1
@@ -129,19 +130,6 @@ def missing_keys_message(meta: dict, keys, root=None, needed_by: str = "") -> st
                 + " for this")
     return f"{where}{who} {', '.join(missing)}, which this {modality!r} dataset does not store{hint}"
 
-
-def odometry_from_poses(pose: np.ndarray) -> np.ndarray:
-    """(T, 3) world poses → (T, 3) poses in the frame of the first one: (x, y) rotated by −yaw₀, yaw − yaw₀ wrapped.
-
-    What a perfect wheel odometry reports from the episode start: the rigid transform between two
-    steps of an episode is the same computed from their odometry entries as from their poses.
-    """
-    pose = np.asarray(pose, dtype=np.float64).reshape(-1, 3)
-    x0, y0, yaw0 = pose[0]
-    c, s = np.cos(yaw0), np.sin(yaw0)
-    dx, dy = pose[:, 0] - x0, pose[:, 1] - y0
-    dyaw = np.arctan2(np.sin(pose[:, 2] - yaw0), np.cos(pose[:, 2] - yaw0))
-    return np.stack([c * dx + s * dy, -s * dx + c * dy, dyaw], axis=1)
 
 GZIP_LEVEL = 1
 """gzip level of depth and voxels (small after compression either way)."""

@@ -43,7 +43,7 @@ class PointNavEnv(gym.Env):
     def __init__(
         self,
         scene: str = "apartment_0",
-        resolution: tuple[int, int] = (336, 188),
+        resolution: tuple[int, int] | None = None,
         with_depth: bool = False,
         with_voxels: bool = False,
         grid_n: int = 64,
@@ -55,11 +55,18 @@ class PointNavEnv(gym.Env):
         render_mode: str | None = None,
         world=None,
         rgb: bool = True,
+        camera: CameraSpec | None = None,
     ) -> None:
+        """``camera``: the stereo camera (default ``CameraSpec()``); ``resolution=(W, H)`` is the
+        shorthand for the default camera at that size. A given ``world`` must carry the same camera."""
         from stereonav.sim.scenes import get_scene
 
         self.scene_spec = get_scene(scene)  # fails early, listing the scenes, on an unknown name
-        self.camera = CameraSpec(*resolution)
+        if camera is not None and resolution is not None and tuple(resolution) != camera.resolution:
+            raise ValueError(f"resolution {tuple(resolution)} contradicts the camera's {camera.resolution}")
+        self.camera = camera or (CameraSpec(*resolution) if resolution is not None else CameraSpec())
+        if world is not None and world.camera != self.camera:
+            raise ValueError(f"the world renders with {world.camera}, the environment was given {self.camera}")
         self.robot = RobotSpec(control_period=control_period)
         self.grid = GridSpec()
         if grid_n not in POLICY_GRID_SIZES:
@@ -173,7 +180,7 @@ class PointNavEnv(gym.Env):
         obs = self._observe()
         info = self._info(collided=collided)
         if self._done:
-            from stereonav.evaluation.metrics import navigation_error, spl
+            from stereonav.envs.metrics import navigation_error, spl
 
             info["spl"] = spl(success, self.episode.geodesic_distance, self._path_length)
             info["navigation_error"] = navigation_error(success, self._distance())

@@ -1,9 +1,9 @@
-"""Evaluation: PointNav metrics (SR, SPL, NE), episode runs, per-scene tables and the report.
+"""Evaluation: episode runs, per-scene tables and the report (the metrics themselves are the task's, :mod:`stereonav.envs.metrics`).
 
 Kept import-light: submodules that need the simulator or torch are imported where used.
 """
 
-from stereonav.evaluation.metrics import (
+from stereonav.envs.metrics import (
     SUCCESS_DISTANCE,
     aggregate,
     aggregate_by_split,

@@ -71,8 +71,7 @@ def evaluate_perception(data, source: str = "snn", checkpoint=None, split: str =
     from tqdm import tqdm
 
     from stereonav.datasets.reader import DatasetReader
-    from stereonav.geometry.robot import RobotSpec
-    from stereonav.sim.builder import robot_top
+    from stereonav.geometry.robot import RobotSpec, robot_top
 
     if source not in SOURCES:
         raise ValueError(f"unknown perception source {source!r}; choose one of {', '.join(SOURCES)}")

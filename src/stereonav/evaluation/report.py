@@ -36,8 +36,8 @@ from typing import Any
 
 import numpy as np
 
+from stereonav.envs.metrics import DIFFICULTY_BUCKETS, aggregate, aggregate_by_difficulty  # the one definition
 from stereonav.evaluation import paper as P
-from stereonav.evaluation.metrics import DIFFICULTY_BUCKETS, aggregate, aggregate_by_difficulty  # the one definition
 from stereonav.geometry.grid import POLICY_GRID_SIZES
 from stereonav.methods import report_rows
 
@@ -192,7 +192,7 @@ def summarize_method(records: Sequence[Mapping]) -> dict:
 
 
 def by_difficulty(records: Sequence[Mapping]) -> dict | None:
-    """:func:`~stereonav.evaluation.metrics.aggregate_by_difficulty`, or None when a record lacks
+    """:func:`~stereonav.envs.metrics.aggregate_by_difficulty`, or None when a record lacks
     ``geodesic_distance`` / ``start`` / ``goal`` (hand-made records in a report of old results)."""
     if not records or any(k not in r for r in records for k in ("geodesic_distance", "start", "goal")):
         return None
@@ -228,7 +228,7 @@ def difficulty_table_markdown(results: MethodRecords) -> str:
             name = ""  # the method's name on its first row only
     return "\n".join(lines) + (
         "\n\n- Difficulty = geodesic / Euclidean start–goal distance: < 1.05 near-straight, 1.05–1.3, ≥ 1.3 winding "
-        "(`stereonav.evaluation.metrics.difficulty_bucket`); n = episodes in the bucket; "
+        "(`stereonav.envs.metrics.difficulty_bucket`); n = episodes in the bucket; "
         "collision episodes = episodes with at least one collision.\n"
         "- † privileged (ground-truth voxels or map): for reference.\n")
 

@@ -24,6 +24,7 @@ import numpy as np
 from stereonav import constants as K
 from stereonav.agents import Agent
 from stereonav.atomic import write_lines
+from stereonav.geometry.camera import CameraSpec
 
 EPISODES_FILE = "episodes.jsonl"
 
@@ -104,13 +105,18 @@ def evaluate(
     scenes: list[str],
     episodes_per_scene: int,
     out_dir: Path,
-    resolution: tuple[int, int] = (336, 188),
+    resolution: tuple[int, int] | None = None,
     progress: bool = True,
     end_on_collision: bool = True,
     max_steps: int = 500,
     episode_set: str = "test",
+    camera: CameraSpec | None = None,
 ) -> list[dict]:
     """Evaluate and return all records (old and new) of ``out_dir/episodes.jsonl``.
+
+    ``camera``: what the world renders with; default the agent's own (a learned model's
+    checkpoint camera), else ``CameraSpec()``; ``resolution=(W, H)``: the default camera at that
+    size. An agent built for another camera is refused.
 
     ``episode_set``: ``test`` = the fixed episodes of each scene; ``val`` = validation episodes
     sampled from their own stream (:func:`~stereonav.envs.episodes.validation_episodes_for_scene`).
@@ -141,10 +147,16 @@ def evaluate(
 
     agent = make_agent()
     needs = set(agent.needs)
-    from stereonav.geometry.camera import CameraSpec
+    if camera is None:
+        camera = CameraSpec(*resolution) if resolution is not None else (agent.camera or CameraSpec())
+    if agent.camera is not None and agent.camera != camera:
+        from stereonav.errors import StereoNavError
+
+        raise StereoNavError(f"the {method} agent was built for camera {agent.camera}, the evaluation renders "
+                             f"with {camera}")
     from stereonav.geometry.robot import RobotSpec
 
-    world = World(CameraSpec(*resolution), RobotSpec())
+    world = World(camera, RobotSpec())
     plan = []
     for scene in scenes:
         if episode_set == "val":
@@ -160,7 +172,7 @@ def evaluate(
                 if scene not in envs:
                     envs[scene] = PointNavEnv(
                         scene=scene,
-                        resolution=resolution,
+                        camera=camera,
                         with_depth=K.DEPTH in needs,
                         with_voxels=K.VOXELS in needs,
                         end_on_collision=end_on_collision,

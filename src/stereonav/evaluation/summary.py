@@ -1,12 +1,12 @@
 """Aggregate episode records into per-scene and per-split SR / SPL / NE (mean ± standard error).
 
 Every split also reports its figures by difficulty bucket (``"by_difficulty"``: geodesic /
-Euclidean start–goal ratio < 1.05, 1.05–1.3, ≥ 1.3; :func:`~stereonav.evaluation.metrics.difficulty_bucket`).
+Euclidean start–goal ratio < 1.05, 1.05–1.3, ≥ 1.3; :func:`~stereonav.envs.metrics.difficulty_bucket`).
 """
 
 from __future__ import annotations
 
-from stereonav.evaluation.metrics import DIFFICULTY_BUCKETS, aggregate, aggregate_by_difficulty
+from stereonav.envs.metrics import DIFFICULTY_BUCKETS, aggregate, aggregate_by_difficulty
 
 SPLITS = ("seen", "novel", "all")
 

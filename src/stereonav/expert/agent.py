@@ -388,3 +388,9 @@ def make_eval_agent(checkpoint=None, camera=None, perception: str | None = None,
     if odometry_noise is not None:
         raise StereoNavError("the expert reads the true pose: --odometry-noise is for the planner and guided policies")
     return ExpertAgent()
+
+
+def collection_expert_config(cfg: dict) -> ExpertConfig:
+    """The :class:`ExpertConfig` a collection config (a dataset's ``meta.json`` ``config``) drove
+    its expert with: the default but for the controller it names."""
+    return ExpertConfig(controller=cfg.get("expert_controller", "pursuit"))

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from stereonav import constants as K
-from stereonav.evaluation.metrics import SUCCESS_DISTANCE, navigation_error, spl
+from stereonav.envs.metrics import SUCCESS_DISTANCE, navigation_error, spl
 from stereonav.geometry.frames import goal_in_robot_frame
 from stereonav.geometry.robot import RobotSpec, integrate_unicycle
 from stereonav.navigation.collision import footprint_collides

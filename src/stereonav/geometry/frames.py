@@ -31,3 +31,17 @@ def world_to_robot(pose, points_xy) -> np.ndarray:
     p = np.asarray(points_xy, dtype=np.float64).reshape(-1, 2) - [x, y]
     c, s = math.cos(yaw), math.sin(yaw)
     return np.stack([c * p[:, 0] + s * p[:, 1], -s * p[:, 0] + c * p[:, 1]], axis=1)
+
+
+def odometry_from_poses(pose: np.ndarray) -> np.ndarray:
+    """(T, 3) world poses → (T, 3) poses in the frame of the first one: (x, y) rotated by −yaw₀, yaw − yaw₀ wrapped.
+
+    What a perfect wheel odometry reports from the episode start: the rigid transform between two
+    steps of an episode is the same computed from their odometry entries as from their poses.
+    """
+    pose = np.asarray(pose, dtype=np.float64).reshape(-1, 3)
+    x0, y0, yaw0 = pose[0]
+    c, s = np.cos(yaw0), np.sin(yaw0)
+    dx, dy = pose[:, 0] - x0, pose[:, 1] - y0
+    dyaw = np.arctan2(np.sin(pose[:, 2] - yaw0), np.cos(pose[:, 2] - yaw0))
+    return np.stack([c * dx + s * dy, -s * dx + c * dy, dyaw], axis=1)

@@ -10,6 +10,7 @@ and do not count.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -112,3 +113,26 @@ def pool_grid(occ: np.ndarray, n: int) -> np.ndarray:
     lead = occ.shape[:-3]
     r = occ.reshape(*lead, n, f, n, f, n, f)
     return r.max(axis=(-5, -3, -1))
+
+
+def obstacle_columns(voxels: np.ndarray, grid: GridSpec, top: float) -> np.ndarray:
+    """(n, n) bool over ``[x, z]``: True where any voxel of the column is occupied below ``top`` metres.
+
+    Voxels whose bottom face is at or above ``top`` (the top of the robot) cannot be hit and are
+    ignored; the floor band is already empty in every grid (``GridSpec.floor_clearance``).
+    """
+    vox = np.asarray(voxels)
+    if vox.ndim != 3 or vox.shape[0] != vox.shape[1] or vox.shape[1] != vox.shape[2]:
+        raise ValueError(f"voxels must be a cubic (n, n, n) grid, got shape {vox.shape}")
+    if vox.shape[0] != grid.n:
+        raise ValueError(f"voxels are {vox.shape[0]}³ but the grid spec says {grid.n}³")
+    n_low = int(math.ceil(top / grid.voxel_size - 1e-9))  # layers with a bottom face below top
+    if n_low < 1:
+        raise ValueError(f"robot top {top} m is below the first voxel layer")
+    return np.asarray(vox[:, :n_low, :] > 0).any(axis=1)
+
+
+def column_ranges(grid: GridSpec) -> np.ndarray:
+    """(n, n) distance (metres) on the floor from the camera to the centre of each ``[x, z]`` column."""
+    c = (np.arange(grid.n) + 0.5) * grid.voxel_size
+    return np.hypot((grid.x_min + c)[:, None], c[None, :])

@@ -53,3 +53,10 @@ def integrate_unicycle(pose, v: float, w: float, dt: float, substeps: int = 4) -
     nx = x + r * (np.sin(new_yaw) - np.sin(yaw))
     ny = y - r * (np.cos(new_yaw) - np.cos(yaw))
     return np.array([nx, ny, new_yaw])
+
+
+def robot_top(camera, robot: RobotSpec) -> float:
+    """Height of the top of the robot's collision cylinder: body or camera mast, whichever is higher.
+
+    ``camera``: a :class:`~stereonav.geometry.camera.CameraSpec` (its ``mount_height``)."""
+    return max(robot.height, camera.mount_height + 0.05)

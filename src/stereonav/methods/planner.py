@@ -7,7 +7,7 @@ from stereonav.methods.spec import MethodSpec, ReportRow, RunSpec
 SPEC = register(MethodSpec(
     name="planner",
     summary="odometry-fused voxel map → A* → safe-arc follower, on ground-truth, SGBM or SNN voxels (--perception)",
-    agent="stereonav.navigation.planner_agent:make_eval_agent",
+    agent="stereonav.pipeline.agents:make_planner_eval_agent",
     perceptions=PLANNER_PERCEPTIONS,
     rows=(ReportRow("planner-gt", "Planner (GT)", "#2ca02c", reference=True),
           ReportRow("planner-sgbm", "Planner (SGBM)", "#98df8a"),

@@ -209,7 +209,7 @@ def farthest_visible(maps, xy, point_at, s_far: float, s_near: float) -> np.ndar
     ``s`` steps down from ``s_far`` by the map's resolution. ``maps`` are tried in turn (e.g. the
     map inflated by decreasing margins; a lazy iterable inflates only what is needed); a map on
     which ``xy`` itself is blocked is skipped. None when no map gives a visible point. This is the
-    target rule of the expert's follower and of the waypoint guide (stereonav.navigation.guidance).
+    target rule of the expert's follower and of the waypoint guide (stereonav.expert.guidance).
     """
     for occ in maps:
         if not occ.is_free(xy):

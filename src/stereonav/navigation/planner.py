@@ -37,23 +37,6 @@ from stereonav.navigation.occupancy import OccupancyMap
 # ----------------------------------------------------------------------------------------------
 
 
-def obstacle_columns(voxels: np.ndarray, grid: GridSpec, top: float) -> np.ndarray:
-    """(n, n) bool over ``[x, z]``: True where any voxel of the column is occupied below ``top`` metres.
-
-    Voxels whose bottom face is at or above ``top`` (the top of the robot) cannot be hit and are
-    ignored; the floor band is already empty in every grid (``GridSpec.floor_clearance``).
-    """
-    vox = np.asarray(voxels)
-    if vox.ndim != 3 or vox.shape[0] != vox.shape[1] or vox.shape[1] != vox.shape[2]:
-        raise ValueError(f"voxels must be a cubic (n, n, n) grid, got shape {vox.shape}")
-    if vox.shape[0] != grid.n:
-        raise ValueError(f"voxels are {vox.shape[0]}³ but the grid spec says {grid.n}³")
-    n_low = int(math.ceil(top / grid.voxel_size - 1e-9))  # layers with a bottom face below top
-    if n_low < 1:
-        raise ValueError(f"robot top {top} m is below the first voxel layer")
-    return np.asarray(vox[:, :n_low, :] > 0).any(axis=1)
-
-
 def _subcell_offsets(grid: GridSpec, map_resolution: float) -> np.ndarray:
     """(k², 2) offsets (metres, in the grid's x/z) that cover one voxel's square at the map resolution."""
     k = max(1, int(math.ceil(grid.voxel_size / map_resolution - 1e-9)))
@@ -120,12 +103,6 @@ def visible_free_columns(columns: np.ndarray, grid: GridSpec, hfov: float, min_r
     np.minimum.at(first, rays.bin[hit], rays.rng[hit])
     limit = first[np.where(rays.bin >= 0, rays.bin, n_bins)] - grid.voxel_size
     return (rays.bin >= 0) & (rays.rng >= min_range) & (rays.rng < limit) & ~occ
-
-
-def column_ranges(grid: GridSpec) -> np.ndarray:
-    """(n, n) distance (metres) on the floor from the camera to the centre of each ``[x, z]`` column."""
-    c = (np.arange(grid.n) + 0.5) * grid.voxel_size
-    return np.hypot((grid.x_min + c)[:, None], c[None, :])
 
 
 # ----------------------------------------------------------------------------------------------

@@ -36,7 +36,7 @@ import numpy as np
 
 from stereonav.constants import GOAL, LEFT, PLANNER_PERCEPTIONS, RIGHT, VOXELS
 from stereonav.geometry.camera import CameraSpec
-from stereonav.geometry.grid import GridSpec
+from stereonav.geometry.grid import GridSpec, column_ranges, obstacle_columns
 from stereonav.geometry.robot import RobotSpec
 from stereonav.navigation import planner as P
 from stereonav.navigation.geodesic import inflate, line_of_sight
@@ -199,7 +199,7 @@ class PlannerAgent:
 
     def __init__(self, perception: Callable[[dict], np.ndarray], camera: CameraSpec | None = None,
                  grid: GridSpec | None = None, config: PlannerConfig | None = None) -> None:
-        from stereonav.sim.builder import robot_top
+        from stereonav.geometry.robot import robot_top
 
         self.config = config or PlannerConfig()
         self.camera = camera or CameraSpec()
@@ -252,9 +252,9 @@ class PlannerAgent:
     # -- pieces -------------------------------------------------------------------------------
     def observe(self, pose, voxels: np.ndarray) -> None:
         """Add one frame's voxels, seen from the odometry ``pose``, to the map."""
-        cols = P.obstacle_columns(voxels, self.grid, self.top)
+        cols = obstacle_columns(voxels, self.grid, self.top)
         if self.config.max_range is not None:
-            near = P.column_ranges(self.grid) <= self.config.max_range
+            near = column_ranges(self.grid) <= self.config.max_range
             cols = cols & near
         offset, res = self.camera.baseline / 2.0, self.config.map_resolution
         hit = P.robot_to_map(pose, P.columns_to_robot_points(cols, self.grid, offset, res))
@@ -328,54 +328,6 @@ PERCEPTION_DEFAULTS: dict[str, dict] = {
 """PlannerConfig overrides per perception source (chosen on validation episodes, docs/policy.md).
 Exact voxels are kept for good; estimated ones only within 3 m, and a cell seen free in more
 than twice as many frames as occupied is cleared, so that stereo noise does not wall the robot in."""
-
-
-def make_planner_agent(perception: str = "gt", checkpoint=None, camera: CameraSpec | None = None,
-                       config: PlannerConfig | None = None) -> PlannerAgent:
-    """The ``planner`` method on one perception source (:data:`PERCEPTIONS`).
-
-    ``config`` defaults to ``PlannerConfig(**PERCEPTION_DEFAULTS[perception])``.
-
-    ``snn`` reads its grids from an SNN checkpoint (``checkpoint``, default the shipped one) and
-    runs with that checkpoint's camera; ``gt`` and ``sgbm`` with ``camera`` (default ``CameraSpec()``).
-    """
-    from stereonav.errors import StereoNavError
-
-    if perception not in PERCEPTIONS:
-        raise StereoNavError(f"unknown planner perception {perception!r}; choose from {', '.join(PERCEPTIONS)}")
-    if perception != "snn" and checkpoint is not None:
-        raise StereoNavError(f"the planner with perception {perception!r} takes no checkpoint (only 'snn' does)")
-    camera = camera or CameraSpec()
-    grid = GridSpec()
-    config = config or PlannerConfig(**PERCEPTION_DEFAULTS[perception])
-    if perception == "gt":
-        source = GroundTruthVoxels()
-    elif perception == "sgbm":
-        source = SGBMVoxels(camera, grid)
-    else:
-        from pathlib import Path
-
-        from stereonav.errors import CheckpointError
-        from stereonav.evaluation.agents import shipped_checkpoint
-        from stereonav.policy.checkpoint import load_checkpoint
-
-        path = Path(checkpoint) if checkpoint else shipped_checkpoint("snn")
-        if not path.is_file():
-            raise CheckpointError(f"checkpoint not found: {path}")
-        model, _config, _extra = load_checkpoint(path, expected_method="snn")
-        camera, grid = model.config.camera, model.config.grid
-        source = SNNVoxels(model)
-    return PlannerAgent(source, camera, grid, config)
-
-
-def make_eval_agent(checkpoint=None, camera: CameraSpec | None = None, perception: str | None = None,
-                    odometry_noise: tuple[float, float] | None = None) -> PlannerAgent:
-    """The ``planner`` method's agent factory (its :class:`~stereonav.methods.MethodSpec`)."""
-    perception = perception or "gt"
-    config = None
-    if odometry_noise is not None:
-        config = PlannerConfig(**PERCEPTION_DEFAULTS.get(perception, {}), odometry_noise=tuple(odometry_noise))
-    return make_planner_agent(perception, checkpoint, camera, config=config)
 
 
 def planner_row(perception: str) -> str:

@@ -9,7 +9,7 @@ Regions (grid axes ``[x, y, z]``: x left, y up from the floor, z forward; docs/c
 * **near** — voxels whose column centre lies within ``max_range`` metres (2 m) of the left camera
   in the floor plane, ``sqrt(x² + z²) ≤ max_range``, and whose bottom face is below the robot's top
   (what the planner and the guide can collide with). Columns and ranges are the planner's own
-  :func:`~stereonav.navigation.planner.obstacle_columns` and :func:`~stereonav.navigation.planner.column_ranges`.
+  :func:`~stereonav.geometry.grid.obstacle_columns` and :func:`~stereonav.geometry.grid.column_ranges`.
 * **path** — floor columns within the robot's radius of the robot's next ``path_length`` metres
   (1 m) of travel, taken from the recorded poses of the episode; the column is an obstacle when any
   of its voxels below the robot's top is. The expert's path avoids obstacles, so the ground truth
@@ -24,8 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from stereonav.geometry.grid import GridSpec
-from stereonav.navigation.planner import column_ranges, obstacle_columns  # noqa: F401 — the planner's own, re-exported
+from stereonav.geometry.grid import GridSpec, column_ranges, obstacle_columns  # noqa: F401 — re-exported
 
 
 @dataclass

@@ -2,7 +2,7 @@
 
 Observation in (one control step): ``LEFT``/``RIGHT`` uint8 (H, W, 3), ``GOAL`` (3,) float and,
 for ``gt-grid`` only, ``VOXELS`` (n, n, n). A ``gt-grid`` model with ``guidance="waypoint"`` also
-gets this step's waypoint from a :class:`~stereonav.navigation.guidance.PathGuide` on the same
+gets this step's waypoint from a :class:`~stereonav.expert.guidance.PathGuide` on the same
 voxels and ``info["pose"]`` as wheel odometry. Action out: float32 ``(v, ω)`` clipped to the robot's
 limits. The model runs in eval mode under ``torch.inference_mode()``, in bf16 autocast when that
 is faster on this CPU (AMX), through :func:`~stereonav.policy.inference.optimize_for_inference`
@@ -29,7 +29,7 @@ GUIDE_THRESHOLD = 0.5
 
 
 def _make_guide(method: str, cfg, camera: CameraSpec, grid: GridSpec, odometry_noise=None):
-    from stereonav.navigation.guidance import make_path_guide
+    from stereonav.expert.guidance import make_path_guide
 
     guide = get_method(method).guide
     if guide is None:
@@ -136,7 +136,7 @@ class LearnedAgent:
         """The pose relative to the episode start (wheel odometry; exact in simulation)."""
         if info is None or "pose" not in info or self._start_pose is None:
             raise KeyError("a fused-memory agent needs info['pose'] every step and reset() at the episode start")
-        from stereonav.datasets.schema import odometry_from_poses
+        from stereonav.geometry.frames import odometry_from_poses
 
         return odometry_from_poses(np.stack([self._start_pose, np.asarray(info["pose"], dtype=np.float64)]))[1]
 

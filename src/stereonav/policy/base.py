@@ -78,7 +78,7 @@ class NavModel(nn.Module):
         return left, right
 
     def goal(self, batch: dict) -> torch.Tensor:
-        """(B, 3) goal, or (B, 6) goal ‖ waypoint under waypoint guidance (stereonav.navigation.guidance)."""
+        """(B, 3) goal, or (B, 6) goal ‖ waypoint under waypoint guidance (stereonav.expert.guidance)."""
         goal = require(batch, GOAL).float().to(self._device())
         if goal.ndim != 2 or goal.shape[1] != 3:
             raise ValueError(f"{GOAL} must be (B, 3) = (d, cos θ, sin θ), got shape {tuple(goal.shape)}")

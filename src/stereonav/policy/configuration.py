@@ -51,7 +51,7 @@ class PolicyConfig:
     guidance: str = "none"
     """What the policy reads besides the goal: ``none`` (the paper) or ``waypoint`` (a point a
     short way along a path to the goal: the expert's target in training, the planner's A* on the
-    odometry-fused map of the method's own voxels at deployment; :mod:`stereonav.navigation.guidance`).
+    odometry-fused map of the method's own voxels at deployment; :mod:`stereonav.expert.guidance`).
     For the methods with voxels: ``gt-grid``, ``snn`` (its 64³ policy grid) and ``sgbm``."""
     alpha: float = 0.1
     """Weight of the behaviour-cloning MSE in the joint loss L = L_p + α·L_o."""

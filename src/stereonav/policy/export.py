@@ -7,7 +7,7 @@ An export is a directory::
     export.json     method, the model config, the graphs' inputs/outputs, versions, the parity check
 
 Two graphs, not one, because a waypoint-guided agent maps the voxels between them
-(:mod:`stereonav.navigation.guidance`): :class:`OnnxModel` offers ``perceive`` / ``decide`` /
+(:mod:`stereonav.expert.guidance`): :class:`OnnxModel` offers ``perceive`` / ``decide`` /
 ``predict_action`` / ``predict_voxels`` like :class:`~stereonav.policy.inference.InferenceModel`,
 so :class:`~stereonav.policy.agent.LearnedAgent` runs either (``eval --runtime onnx``).
 

@@ -25,7 +25,7 @@ import mujoco
 import numpy as np
 
 from stereonav.geometry.camera import CameraSpec
-from stereonav.geometry.robot import RobotSpec
+from stereonav.geometry.robot import RobotSpec, robot_top
 from stereonav.sim import assets
 from stereonav.sim.scenes import SceneSpec
 
@@ -46,11 +46,6 @@ def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     out = np.zeros(4)
     mujoco.mju_mulQuat(out, a, b)
     return out
-
-
-def robot_top(camera: CameraSpec, robot: RobotSpec) -> float:
-    """Height of the top of the robot's collision cylinder: body or camera mast, whichever is higher."""
-    return max(robot.height, camera.mount_height + 0.05)
 
 
 @dataclass

@@ -19,7 +19,7 @@ import numpy as np
 
 from stereonav.errors import StereoNavError
 from stereonav.geometry.camera import CameraSpec
-from stereonav.geometry.robot import RobotSpec
+from stereonav.geometry.robot import RobotSpec, robot_top
 from stereonav.navigation.occupancy import OccupancyMap
 from stereonav.sim import gl
 from stereonav.sim.builder import (
@@ -27,7 +27,6 @@ from stereonav.sim.builder import (
     RENDER_GROUPS,
     BuiltScene,
     compile_scene,
-    robot_top,
 )
 from stereonav.sim.raster import Footprint, rasterize
 from stereonav.sim.scenes import SceneSpec, get_scene

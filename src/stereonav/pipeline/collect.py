@@ -35,6 +35,8 @@ import numpy as np
 from stereonav import constants as K
 from stereonav.datasets import schema as S
 from stereonav.errors import ConfigError, DatasetError, StereoNavError
+from stereonav.expert.agent import collection_expert_config
+from stereonav.geometry.camera import CameraSpec
 
 DEMO_STREAM = "demo"
 """Seed stream of demonstration episodes (evaluation episodes use ``"eval"``)."""
@@ -59,6 +61,9 @@ class CollectConfig:
     scenes: tuple[str, ...]
     episodes_per_scene: int
     resolution: tuple[int, int] = (336, 188)
+    camera: CameraSpec | None = None
+    """The stereo camera (field of view, baseline, mount height, ...); None = ``CameraSpec()`` at
+    ``resolution``. Given, it sets ``resolution``; the dataset's meta.json records it whole."""
     seed: int = 0
     max_steps: int = 500
     control_period: float = 0.2
@@ -90,6 +95,10 @@ class CollectConfig:
     the learner; they inherit the dataset's value only so that it stays one dataset."""
 
     def __post_init__(self) -> None:
+        if isinstance(self.camera, dict):
+            object.__setattr__(self, "camera", CameraSpec.from_dict(self.camera))
+        if self.camera is not None:
+            object.__setattr__(self, "resolution", self.camera.resolution)
         if self.modality not in S.MODALITIES:
             raise ValueError(f"modality must be one of {', '.join(S.MODALITIES)}, got {self.modality!r}")
         if self.store_depth and self.modality != S.GRID:
@@ -113,10 +122,17 @@ class CollectConfig:
         """The per-frame datasets each episode of this collection stores (meta.json ``frame_keys``)."""
         return S.modality_frame_keys(self.modality, depth=self.store_depth)
 
+    def camera_spec(self) -> CameraSpec:
+        return self.camera or CameraSpec(*self.resolution)
+
     def to_dict(self) -> dict:
         d = asdict(self)
         d["scenes"] = list(self.scenes)
         d["resolution"] = list(self.resolution)
+        if self.camera is None:
+            del d["camera"]  # as datasets made before the field: the default camera
+        else:
+            d["camera"] = self.camera.to_dict()
         d["dart_noise"] = None if self.dart_noise is None else list(self.dart_noise)
         return d
 
@@ -222,21 +238,19 @@ def _init_worker(out: str, config: dict, progress_queue) -> None:
 def _worker_env(scene: str):
     """The worker's env for ``scene`` (all envs of a worker share one World, hence one GL context)."""
     from stereonav.envs import PointNavEnv
-    from stereonav.geometry.camera import CameraSpec
     from stereonav.geometry.robot import RobotSpec
     from stereonav.sim.world import World
 
     cfg = _WORKER["config"]
     if _WORKER["world"] is None:
-        camera = CameraSpec(*cfg["resolution"])
-        _WORKER["world"] = World(camera, RobotSpec(control_period=cfg["control_period"]))
+        _WORKER["world"] = World(_config_camera(cfg), RobotSpec(control_period=cfg["control_period"]))
     _WORKER["world"].load(scene)  # a no-op when it is already the loaded scene
     env = _WORKER["envs"].get(scene)
     if env is None:
         dart = cfg.get("dart_noise") is not None and cfg.get("dagger_checkpoint") is None
         env = _WORKER["envs"][scene] = PointNavEnv(
             scene=scene,
-            resolution=tuple(cfg["resolution"]),
+            camera=_config_camera(cfg),
             with_depth=True,
             max_steps=cfg["max_steps"],
             # DART: a noisy step into a wall is refused (the robot stays put) and the expert goes on
@@ -249,12 +263,9 @@ def _worker_env(scene: str):
     return env
 
 
-def collection_expert_config(cfg: dict):
-    """The :class:`~stereonav.expert.agent.ExpertConfig` a collection config (``meta.json``'s
-    ``config``) drove its expert with: the default but for the controller it names."""
-    from stereonav.expert.agent import ExpertConfig
-
-    return ExpertConfig(controller=cfg.get("expert_controller", "pursuit"))
+def _config_camera(cfg: dict) -> CameraSpec:
+    """The camera of a collection config dict (``CollectConfig.to_dict``)."""
+    return CameraSpec.from_dict(cfg["camera"]) if cfg.get("camera") else CameraSpec(*cfg["resolution"])
 
 
 def _make_collection_agent(cfg: dict):
@@ -270,7 +281,7 @@ def _make_collection_agent(cfg: dict):
     except (ImportError, AttributeError) as exc:
         raise StereoNavError(f"cannot load the collection agent {path!r}: {exc}") from exc
     if isinstance(cls, type) and issubclass(cls, ExpertAgent):
-        return cls(collection_expert_config(cfg))
+        return cls(collection_expert_config(cfg))  # the controller the collection names
     return cls()
 
 
@@ -279,7 +290,7 @@ def _dagger_learner(cfg: dict):
     if "learner" not in _WORKER:
         import torch
 
-        from stereonav.evaluation.agents import make_agent
+        from stereonav.pipeline.agents import make_agent
         from stereonav.policy.checkpoint import read_checkpoint
 
         torch.set_num_threads(1)  # one per worker process: the workers already fill the cores
@@ -482,7 +493,6 @@ def prepare_output(out: Path, config: CollectConfig, resume: bool) -> tuple[set[
     """Create or check ``out``; returns (keys already written, temporary files removed)."""
     from stereonav.datasets.reader import episode_files, read_episode_info, read_meta, temporary_files
     from stereonav.datasets.writer import make_meta, write_meta
-    from stereonav.geometry.camera import CameraSpec
     from stereonav.geometry.grid import GridSpec
     from stereonav.geometry.robot import RobotSpec
 
@@ -518,8 +528,7 @@ def prepare_output(out: Path, config: CollectConfig, resume: bool) -> tuple[set[
     else:
         if out.exists() and any(out.iterdir()) and not resume:
             raise DatasetError(f"{out} exists and is not empty (and holds no dataset): choose another --out")
-        camera = CameraSpec(*config.resolution)
-        meta = make_meta(camera, GridSpec(n=config.grid_n), RobotSpec(control_period=config.control_period),
+        meta = make_meta(config.camera_spec(), GridSpec(n=config.grid_n), RobotSpec(control_period=config.control_period),
                          list(config.scenes), config.to_dict(), modality=config.modality,
                          frame_keys=config.frame_keys())
         meta[S.REQUESTED_FIELD] = requested_episodes(config)
@@ -582,6 +591,9 @@ def collect(
         if seen != tuple(config.resolution):
             raise StereoNavError(f"--dagger {config.dagger_checkpoint}: the model sees {seen} images, "
                                  f"the dataset is {tuple(config.resolution)}")
+        if CameraSpec.from_dict(camera) != config.camera_spec():
+            raise StereoNavError(f"--dagger {config.dagger_checkpoint}: the model was built for camera "
+                                 f"{CameraSpec.from_dict(camera)}, the dataset's is {config.camera_spec()}")
         if config.modality == S.GRID:
             from stereonav.methods import get_method, learned_methods
 

@@ -6,8 +6,9 @@ from importlib import resources
 from pathlib import Path
 
 from stereonav.agents import Agent
-from stereonav.errors import CheckpointError
+from stereonav.errors import CheckpointError, StereoNavError
 from stereonav.geometry.camera import CameraSpec
+from stereonav.geometry.grid import GridSpec
 from stereonav.methods import get_method, method_names, resolve
 
 
@@ -117,3 +118,57 @@ def _onnx_model(method: str, path: Path, engine: str = "onnxruntime"):
     if model.method != method:
         raise CheckpointError(f"{path} is an export of {model.method!r}, expected {method!r}")
     return model
+
+
+def make_planner_agent(perception: str = "gt", checkpoint=None, camera: CameraSpec | None = None,
+                       config=None):
+    """The ``planner`` method on one perception source (``PLANNER_PERCEPTIONS``).
+
+    ``config`` defaults to ``PlannerConfig(**PERCEPTION_DEFAULTS[perception])``.
+
+    ``snn`` reads its grids from an SNN checkpoint (``checkpoint``, default the shipped one) and
+    runs with that checkpoint's camera; ``gt`` and ``sgbm`` with ``camera`` (default ``CameraSpec()``).
+    """
+    from stereonav.navigation.planner_agent import (
+        PERCEPTION_DEFAULTS,
+        PERCEPTIONS,
+        GroundTruthVoxels,
+        PlannerAgent,
+        PlannerConfig,
+        SGBMVoxels,
+        SNNVoxels,
+    )
+
+    if perception not in PERCEPTIONS:
+        raise StereoNavError(f"unknown planner perception {perception!r}; choose from {', '.join(PERCEPTIONS)}")
+    if perception != "snn" and checkpoint is not None:
+        raise StereoNavError(f"the planner with perception {perception!r} takes no checkpoint (only 'snn' does)")
+    camera = camera or CameraSpec()
+    grid = GridSpec()
+    config = config or PlannerConfig(**PERCEPTION_DEFAULTS[perception])
+    if perception == "gt":
+        source = GroundTruthVoxels()
+    elif perception == "sgbm":
+        source = SGBMVoxels(camera, grid)
+    else:
+        from stereonav.policy.checkpoint import load_checkpoint
+
+        path = Path(checkpoint) if checkpoint else shipped_checkpoint("snn")
+        if not path.is_file():
+            raise CheckpointError(f"checkpoint not found: {path}")
+        model, _config, _extra = load_checkpoint(path, expected_method="snn")
+        camera, grid = model.config.camera, model.config.grid
+        source = SNNVoxels(model)
+    return PlannerAgent(source, camera, grid, config)
+
+
+def make_planner_eval_agent(checkpoint=None, camera: CameraSpec | None = None, perception: str | None = None,
+                            odometry_noise: tuple[float, float] | None = None):
+    """The ``planner`` method's agent factory (its :class:`~stereonav.methods.MethodSpec`)."""
+    from stereonav.navigation.planner_agent import PERCEPTION_DEFAULTS, PlannerConfig
+
+    perception = perception or "gt"
+    config = None
+    if odometry_noise is not None:
+        config = PlannerConfig(**PERCEPTION_DEFAULTS.get(perception, {}), odometry_noise=tuple(odometry_noise))
+    return make_planner_agent(perception, checkpoint, camera, config=config)

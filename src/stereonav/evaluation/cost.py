@@ -1,4 +1,4 @@
-"""``stereonav bench --models``: parameters, MACs and CPU latency of every method's network.
+"""The computation cost of every method's network (`stereonav bench --models`, the reproduction's cost table): parameters, MACs and CPU latency.
 
 For each method and resolution: parameters (perception / policy / total), MACs of one forward
 pass at batch 1 (fvcore's ``FlopCountAnalysis``, which counts one fused multiply-add as one
@@ -239,7 +239,7 @@ def format_table(results: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m stereonav.bench.models [--quick] [--json]`` (the CLI wires ``stereonav bench --models`` here)."""
+    """``python -m stereonav.evaluation.cost [--quick] [--json]`` (the CLI wires ``stereonav bench --models`` here)."""
     import argparse
     import json
 

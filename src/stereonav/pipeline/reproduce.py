@@ -62,7 +62,7 @@ def seed_table(out: Path, runs: tuple[Run, ...], preset_seed: int, finished: set
     """Per run evaluated with several seeds: SR (all / seen / novel) of each seed, their mean and spread."""
     import numpy as np
 
-    from stereonav.evaluation.metrics import aggregate
+    from stereonav.envs.metrics import aggregate
     from stereonav.evaluation.runner import read_records
 
     groups: dict[str, list[tuple[int, list]]] = {}
@@ -154,11 +154,10 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] | None = None, 
 
     recipe = get_recipe(recipe or DEFAULT_RECIPE).name
     from stereonav.configs import get_preset, to_dict
-    from stereonav.datasets.collect import CollectConfig, collect
-    from stereonav.evaluation.agents import make_agent
     from stereonav.evaluation.report import write_report
     from stereonav.evaluation.runner import evaluate, read_records, resolve_scenes
-    from stereonav.geometry.camera import CameraSpec
+    from stereonav.pipeline.agents import make_agent
+    from stereonav.pipeline.collect import CollectConfig, collect
     from stereonav.sim.scenes import scenes_for_split
     from stereonav.train.run import train_method
 
@@ -201,7 +200,7 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] | None = None, 
     if trains and step("collect"):
         cfg = CollectConfig(
             scenes=tuple(scenes_for_split("seen")), episodes_per_scene=preset.data.episodes_per_scene,
-            resolution=tuple(preset.data.resolution), max_steps=preset.data.max_steps,
+            camera=preset.data.camera_spec(), max_steps=preset.data.max_steps,
         )
         collect(data, cfg, workers=workers, resume=(data / "meta.json").exists(), progress=progress)
         _mark(out, state, "collect")
@@ -226,9 +225,9 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] | None = None, 
                     from stereonav.errors import StereoNavError
 
                     raise StereoNavError(f"run {r.name} reads {ckpt}: train the {r.checkpoint_from} run first")
-                agent = make_agent(r.method, ckpt, CameraSpec(*preset.data.resolution), perception=r.perception)
+                agent = make_agent(r.method, ckpt, preset.data.camera_spec(), perception=r.perception)
             evaluate(lambda agent=agent: agent, r.report_as or r.name, scenes, n_eval, out / "eval" / r.name,
-                     resolution=tuple(agent.camera.resolution), progress=progress,
+                     camera=agent.camera, progress=progress,
                      max_steps=preset.eval.max_steps)
             _mark(out, state, f"eval:{r.name}")
 
@@ -236,7 +235,7 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] | None = None, 
     if skip_cost:
         _say(f"stage {stages.index('cost') + 1}/{total} cost: skipped (--skip-cost); the report has no cost table")
     elif step("cost"):
-        from stereonav.bench.models import run as bench_models
+        from stereonav.evaluation.cost import run as bench_models
 
         # cpu: 336×188 only, 3 repeats; every model built as this preset trains it
         cost = bench_models(quick=preset_name != "paper", method_options=preset.model.method_options)
@@ -259,10 +258,10 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] | None = None, 
     if recs("snn-no-modular"):
         ablations["modular"] = {"with": records.get("snn", []), "without": recs("snn-no-modular")}
     if recs("gt-grid-16") or recs("gt-grid-4"):
-        from stereonav.bench.models import grid_size_cost
+        from stereonav.evaluation.cost import grid_size_cost
 
         grid_recs = {64: records.get("gt-grid", []), 16: recs("gt-grid-16"), 4: recs("gt-grid-4")}
-        grid_cost = grid_size_cost(CameraSpec(*preset.data.resolution), sizes=tuple(grid_recs))
+        grid_cost = grid_size_cost(preset.data.camera_spec(), sizes=tuple(grid_recs))
         ablations["grid_size"] = {n: {"records": rs, **grid_cost[n]} for n, rs in grid_recs.items()}
     cost = json.loads(cost_path.read_text()) if cost_path.exists() else None
     paths = write_report(records, out / "report", cost_table=_cost_table(cost), ablations=ablations,

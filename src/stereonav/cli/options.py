@@ -1,0 +1,38 @@
+"""Options shared by several subcommands: the preset, the camera."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+
+def add_preset_option(p: argparse.ArgumentParser, what: str) -> None:
+    from stereonav.configs.presets import PRESET_NAMES  # light: dataclasses only
+
+    p.add_argument("--preset", default="cpu", choices=PRESET_NAMES,
+                   help=f"the preset whose values are the defaults here: {what}")
+
+
+def _camera_field(text: str) -> tuple[str, float]:
+    key, sep, value = text.partition("=")
+    fields = ("hfov_deg", "baseline", "mount_height", "znear", "zfar")
+    if not sep or key.strip() not in fields:
+        raise argparse.ArgumentTypeError(f"expected FIELD=VALUE with FIELD one of {', '.join(fields)}, got {text!r}")
+    try:
+        return key.strip(), float(json.loads(value))
+    except (ValueError, TypeError):
+        raise argparse.ArgumentTypeError(f"{key.strip()}: not a number: {value!r}") from None
+
+
+def add_camera_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--camera", type=_camera_field, action="append", default=[], metavar="FIELD=VALUE",
+                   help="a field of the stereo camera (hfov_deg, baseline, mount_height, znear, zfar; default: "
+                        "the preset's, the ZED-like 90°, 0.12 m, 0.5 m); repeatable; the dataset records it")
+
+
+def resolve_camera(preset, resolution, fields):
+    """The preset's camera with the command line's size and fields; a bad value raises ValueError."""
+    from stereonav.geometry.camera import CameraSpec
+
+    size = tuple(int(x) for x in resolution) if resolution else tuple(preset.data.resolution)
+    return CameraSpec(*size, **{**preset.data.camera, **dict(fields)})

@@ -1,0 +1,8 @@
+"""Orchestration, the top of the package: what puts the parts together.
+
+- :mod:`~stereonav.pipeline.agents`: a method name (+ checkpoint) → its agent, for eval, demo and collection;
+- :mod:`~stereonav.pipeline.collect`: demonstrations collected by the expert (or a learner, DAgger) in worker processes;
+- :mod:`~stereonav.pipeline.reproduce`: collect → train every method → evaluate → report, resumable.
+
+Nothing below imports this package; the command line (:mod:`stereonav.cli`) calls into it.
+"""
