@@ -24,7 +24,7 @@ DEFAULT_OUT = Path(__file__).resolve().parents[1] / "src/stereonav/assets/checkp
 
 def _action_difference(original: Path, exported: dict) -> float:
     """Max |Δ(v, ω)| between the run's model and the exported payload on one random batch."""
-    from stereonav.evaluation.cost import _batch
+    from stereonav.evaluation.cost import random_inputs
     from stereonav.policy.checkpoint import load_checkpoint
     from stereonav.policy.factory import build_model, make_config
 
@@ -32,7 +32,7 @@ def _action_difference(original: Path, exported: dict) -> float:
     new = build_model(exported["method"], make_config(exported["method"], exported["config"]), pretrained=False)
     new.load_state_dict(exported["state_dict"])  # fp16 tensors are copied into the fp32 model
     new.eval()
-    batch = _batch(config.camera, b=4)
+    batch = random_inputs(config.camera, b=4)
     with torch.no_grad():
         return float((ref.predict_action(batch) - new.predict_action(batch)).abs().max())
 

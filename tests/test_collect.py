@@ -17,7 +17,6 @@ from stereonav.datasets.reader import episode_files, scan_episodes, temporary_fi
 from stereonav.datasets.validate import validate_dataset
 from stereonav.errors import DatasetError, StereoNavError
 from stereonav.navigation.geodesic import geodesic_distance
-from stereonav.navigation.synthetic import rooms_map
 from stereonav.pipeline.collect import (
     CollectConfig,
     episode_rng,
@@ -26,6 +25,7 @@ from stereonav.pipeline.collect import (
     resolve_scenes,
     sample_demo_episode,
 )
+from synthetic_maps import rooms_map
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -13,13 +13,13 @@ import torch
 from stereonav import constants as K
 from stereonav.datasets import schema as S
 from stereonav.datasets.reader import DatasetReader, EpisodeReader, episode_files
-from stereonav.datasets.synthetic import synthetic_frame, write_synthetic_dataset
 from stereonav.datasets.torch_dataset import DemoDataset
 from stereonav.datasets.validate import dataset_info, validate_dataset
 from stereonav.datasets.writer import EpisodeWriter, make_meta, write_meta
 from stereonav.geometry.camera import CameraSpec
 from stereonav.geometry.grid import GridSpec, pool_grid, voxelize_depth
 from stereonav.geometry.robot import RobotSpec
+from synthetic_dataset import synthetic_frame, write_synthetic_dataset
 
 CAM = CameraSpec(64, 48)
 GRID = GridSpec()

@@ -8,10 +8,10 @@ import json
 from stereonav.cli.main import main
 from stereonav.datasets import schema as S
 from stereonav.datasets.reader import episode_files
-from stereonav.datasets.synthetic import write_synthetic_dataset
 from stereonav.datasets.validate import dataset_info, validate_dataset
 from stereonav.geometry.camera import CameraSpec
 from stereonav.pipeline.collect import CollectConfig, prepare_output, refresh_split, requested_episodes
+from synthetic_dataset import write_synthetic_dataset
 
 CAM = CameraSpec(32, 24)
 

@@ -10,7 +10,7 @@ from stereonav.expert import ExpertAgent, ExpertConfig, rollout_on_map
 from stereonav.geometry.robot import RobotSpec
 from stereonav.navigation.collision import footprint_collides
 from stereonav.navigation.geodesic import NoPathError, geodesic_distance, sample_free_point
-from stereonav.navigation.synthetic import empty_map, rooms_map
+from synthetic_maps import empty_map, rooms_map
 
 ROBOT = RobotSpec()
 

@@ -22,7 +22,7 @@ from stereonav.navigation.geodesic import (
     sample_free_point,
     segment_cells,
 )
-from stereonav.navigation.synthetic import empty_map, rooms_map
+from synthetic_maps import empty_map, rooms_map
 
 RES = 0.05
 

@@ -11,7 +11,6 @@ import pytest
 from stereonav import constants as K
 from stereonav.datasets import schema as S
 from stereonav.datasets.reader import DatasetReader, EpisodeReader, episode_files
-from stereonav.datasets.synthetic import synthetic_frame
 from stereonav.datasets.torch_dataset import DemoDataset
 from stereonav.datasets.validate import dataset_info, validate_dataset
 from stereonav.datasets.writer import EpisodeWriter, make_meta, write_meta
@@ -20,6 +19,7 @@ from stereonav.geometry.camera import CameraSpec
 from stereonav.geometry.grid import GridSpec, voxelize_depth
 from stereonav.geometry.robot import RobotSpec
 from stereonav.pipeline.collect import CollectConfig, prepare_output
+from synthetic_dataset import synthetic_frame
 
 CAM = CameraSpec(64, 48)
 GRID = GridSpec()

@@ -103,10 +103,10 @@ def test_a_toy_method_trains_and_evaluates_through_the_command_line(tmp_path):
     import torch
 
     from stereonav.cli.main import main
-    from stereonav.datasets.synthetic import write_synthetic_dataset
     from stereonav.evaluation.report import method_label, order_methods
     from stereonav.geometry.camera import CameraSpec
     from stereonav.policy.checkpoint import load_checkpoint
+    from synthetic_dataset import write_synthetic_dataset
 
     torch.set_num_threads(1)
     data = write_synthetic_dataset(tmp_path / "data", episodes_per_scene=2, frames=3, camera=CameraSpec(96, 54))

@@ -7,13 +7,13 @@ import pytest
 from stereonav.envs.metrics import (
     SUCCESS_DISTANCE,
     aggregate,
-    aggregate_by_split,
     episode_metrics,
     is_success,
     mean_and_standard_error,
     navigation_error,
     path_length,
     spl,
+    summarize,
 )
 
 
@@ -101,18 +101,18 @@ def test_aggregate_names_the_bad_record():
         aggregate([])
 
 
-def test_aggregate_by_split_pools_seen_and_novel():
-    table = aggregate_by_split(records(), {"a": "seen", "b": "seen", "c": "novel"})
+def test_summarize_pools_seen_and_novel():
+    table = summarize(records(), {"a": "seen", "b": "seen", "c": "novel"})
     assert set(table["per_scene"]) == {"a", "b", "c"}
     assert table["per_scene"]["a"]["split"] == "seen"
     assert table["per_scene"]["a"]["SPL"]["mean"] == pytest.approx(0.75)
     assert table["seen"]["SR"]["mean"] == pytest.approx(2 / 3) and table["seen"]["SR"]["n"] == 3
     assert table["novel"]["SPL"] == {"mean": 0.8, "se": 0.0, "n": 1}
     assert table["all"]["SR"]["n"] == 4
-    only_seen = aggregate_by_split(records()[:2], {"a": "seen"})
+    only_seen = summarize(records()[:2], {"a": "seen"})
     assert "novel" not in only_seen
     with pytest.raises(ValueError, match="'c' is not in the scene"):
-        aggregate_by_split(records(), {"a": "seen", "b": "seen"})
+        summarize(records(), {"a": "seen", "b": "seen"})
 
 
 def test_difficulty_buckets_at_and_around_the_edges():

@@ -75,7 +75,7 @@ def test_corridor_mask_is_the_columns_near_the_path():
 
 def test_perception_command_scores_sgbm_on_a_dataset(tmp_path):
     from stereonav.cli.main import main
-    from stereonav.datasets.synthetic import write_synthetic_dataset
+    from synthetic_dataset import write_synthetic_dataset
 
     data = write_synthetic_dataset(tmp_path / "data", episodes_per_scene=3, frames=3)
     out = tmp_path / "perc"

@@ -441,13 +441,13 @@ def test_paper_tables_are_consistent_with_each_other():
 
 
 def test_command_line_without_paper_and_a_single_method(tmp_path):
-    """``python -m stereonav.evaluation.report RESULTS OUT --no-paper``: one method, nothing to rank."""
-    from stereonav.evaluation.report import main
+    """``stereonav report RESULTS --out OUT --no-paper``: one method, nothing to rank."""
+    from stereonav.cli.main import main
 
     recs = [r for r in _records()["snn"] if r["scene"] in ("seen_a", "novel_a")]
     (tmp_path / "run").mkdir()
     (tmp_path / "run" / "episodes.jsonl").write_text("".join(json.dumps(r) + "\n" for r in recs))
-    assert main([str(tmp_path / "run"), str(tmp_path / "out"), "--no-paper"]) == 0
+    assert main(["report", str(tmp_path / "run"), "--out", str(tmp_path / "out"), "--no-paper"]) == 0
     out = tmp_path / "out"
     assert not (out / "paper_vs_ours.md").exists()
     assert "paper" not in (out / "cost_table.md").read_text().splitlines()[0]

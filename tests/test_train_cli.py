@@ -35,8 +35,8 @@ def _one_thread():
 
 @pytest.fixture(scope="module")
 def data(tmp_path_factory) -> Path:
-    from stereonav.datasets.synthetic import write_synthetic_dataset
     from stereonav.geometry.camera import CameraSpec
+    from synthetic_dataset import write_synthetic_dataset
 
     # 2 scenes × 3 episodes × 3-4 frames at the smoke preset's 96×54; the split puts some in val.
     return write_synthetic_dataset(tmp_path_factory.mktemp("data"), episodes_per_scene=3, frames=3,

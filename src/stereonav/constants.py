@@ -18,6 +18,9 @@ WAYPOINT = "waypoint"  # (3,) float32, (d, cos θ, sin θ) of the guidance waypo
 # Splits.
 SEEN = "seen"
 NOVEL = "novel"
+ALL = "all"
+SPLITS = (SEEN, NOVEL, ALL)
+"""The scene splits results are reported over: the seen scenes, the novel ones, and both pooled."""
 TRAIN = "train"
 VAL = "val"
 

@@ -35,11 +35,11 @@ def build_source(source: dict):
 
 def _child(runtime: str, source: dict, export_dir: str | None, calls: int, threads: int) -> float:
     """In a fresh process: median seconds of ``calls`` batch-1 ``predict_action`` calls under ``runtime``."""
-    from stereonav.evaluation.cost import _batch, time_call
+    from stereonav.evaluation.cost import random_inputs, time_call
 
     torch.set_num_threads(threads)
     model = build_source(source)
-    batch = _batch(model.config.camera)  # random images and voxels, a goal and a waypoint
+    batch = random_inputs(model.config.camera)  # random images and voxels, a goal and a waypoint
     if runtime == "eager_fp32":
         def fn():
             with torch.inference_mode():

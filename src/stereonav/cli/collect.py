@@ -82,11 +82,12 @@ def run(args: argparse.Namespace) -> int:
         camera = resolve_camera(preset, args.resolution, args.camera)
         config = CollectConfig(
             scenes=tuple(scenes),
-            episodes_per_scene=args.episodes_per_scene or preset.data.episodes_per_scene,
+            episodes_per_scene=(preset.data.episodes_per_scene if args.episodes_per_scene is None
+                                else args.episodes_per_scene),
             resolution=camera.resolution,
             camera=camera if camera != CameraSpec(*camera.resolution) else None,
             seed=args.seed,
-            max_steps=args.max_steps or preset.data.max_steps,
+            max_steps=preset.data.max_steps if args.max_steps is None else args.max_steps,
             control_period=args.control_period,
             expert_controller=args.expert_controller,
             dagger_checkpoint=args.dagger,

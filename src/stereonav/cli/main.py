@@ -20,6 +20,8 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "bench": ("bench", "run the performance benchmarks"),
     "perception": ("perception", "score a perception's voxels (snn checkpoint or SGBM) against a dataset's ground truth"),
     "export": ("export", "export a trained agent's network to ONNX (checked against PyTorch on rendered frames)"),
+    "report": ("report", "the tables and figures of a directory of evaluations (episodes.jsonl files)"),
+    "middlebury": ("middlebury", "SGBM on the real Middlebury Motorcycle pair: disparity errors and voxel IoU"),
     "demo": ("demo", "a shipped model (SNN, or --method gt-grid) drives a few novel-scene episodes"),
 }
 
@@ -63,13 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (module, help_) in SUBCOMMANDS.items():
         p = sub.add_parser(name, help=help_, description=help_, formatter_class=HelpFormatter)
-        try:
-            mod = importlib.import_module(f"stereonav.cli.{module}")
-        except ModuleNotFoundError as exc:
-            if exc.name != f"stereonav.cli.{module}":
-                raise
-            p.set_defaults(_module=None)
-            continue
+        mod = importlib.import_module(f"stereonav.cli.{module}")
         mod.configure(p)
         p.set_defaults(_module=mod)
     return parser
@@ -93,9 +89,6 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()
-        return 2
-    if args._module is None:
-        print(f"stereonav {args.command}: not available in this build", file=sys.stderr)
         return 2
     from stereonav.errors import StereoNavError
 

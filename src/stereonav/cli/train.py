@@ -124,7 +124,6 @@ def resolve_preset(args: argparse.Namespace):
         options["resnet_weights"] = str(args.resnet_weights.resolve())
     from stereonav.configs.recipes import apply_recipe
 
-    preset = preset.replace(model={"grid_n": args.grid})
     return apply_recipe(preset, args.method, args.recipe, train_overrides=train, model_overrides=options)
 
 

@@ -42,8 +42,6 @@ class DataConfig:
 class ModelConfig:
     """Sizes that the model builders read (architecture details are fixed in the model code)."""
 
-    grid_n: int = 64
-    """Voxels per side of the occupancy grid the perception predicts / the policy reads (64, 16, 4)."""
     alpha: float = 0.1
     """Weight of the policy loss in the joint stage, L = L_p + alpha · L_o (paper §IV-C)."""
     options: dict = field(default_factory=dict)

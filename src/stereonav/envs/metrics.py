@@ -24,8 +24,8 @@ from collections.abc import Iterable, Mapping, Sequence
 
 import numpy as np
 
-SUCCESS_DISTANCE = 0.36
-"""Metres: success radius around the goal (2 × the 0.18 m robot radius)."""
+from stereonav.constants import ALL, SPLITS
+from stereonav.envs.rules import SUCCESS_DISTANCE  # noqa: F401 — the task's, re-exported with its metrics
 
 RECORD_KEYS = {"SR": "success", "SPL": "spl", "NE": "navigation_error"}
 """Aggregated metric name → the episode-record key it averages."""
@@ -134,27 +134,37 @@ def aggregate(records: Sequence[Mapping]) -> dict[str, dict[str, float]]:
     return out
 
 
-def aggregate_by_split(records: Sequence[Mapping], scene_splits: Mapping[str, str]) -> dict:
+def summarize(records: Sequence[Mapping], scene_splits: Mapping[str, str] | None = None) -> dict:
     """Per-scene and per-split tables: ``{"per_scene": {scene: agg}, "seen": agg, "novel": agg, "all": agg}``.
 
-    ``scene_splits`` maps scene name → ``"seen"`` / ``"novel"``. Split averages pool the split's
-    episodes (with equal episodes per scene this equals the mean of the per-scene means); a split
-    without episodes is left out. Records need ``"scene"``; an unmapped scene raises ``ValueError``.
+    Each scene's split comes from ``scene_splits`` (scene name → ``"seen"`` / ``"novel"``; an
+    unmapped scene raises ``ValueError``), else from the records' own ``"split"``. Split averages
+    pool the split's episodes (with equal episodes per scene this equals the mean of the per-scene
+    means); a split without episodes is left out. Each split's ``agg`` also holds
+    ``"collision_episodes"`` (episodes with at least one collision) and, when every record carries
+    its start, goal and geodesic distance, ``"by_difficulty": {bucket: agg}`` (empty buckets left out).
     """
     by_scene: dict[str, list[Mapping]] = {}
     for i, r in enumerate(records):
         if "scene" not in r:
             raise ValueError(f"episode record {i} has no 'scene'")
-        if r["scene"] not in scene_splits:
+        if scene_splits is not None and r["scene"] not in scene_splits:
             raise ValueError(f"scene {r['scene']!r} is not in the scene → split mapping ({sorted(scene_splits)})")
         by_scene.setdefault(r["scene"], []).append(r)
-    out: dict = {"per_scene": {s: {"split": scene_splits[s], **aggregate(rs)} for s, rs in by_scene.items()}}
-    for split in ("seen", "novel"):
-        rs = [r for s, group in by_scene.items() if scene_splits[s] == split for r in group]
-        if rs:
-            out[split] = aggregate(rs)
-    if records:
-        out["all"] = aggregate(records)
+
+    def split_of(scene: str) -> str | None:
+        return scene_splits[scene] if scene_splits is not None else by_scene[scene][0].get("split")
+
+    out: dict = {"per_scene": {s: {"split": split_of(s), **aggregate(rs)} for s, rs in by_scene.items()}}
+    for split in SPLITS:
+        rs = list(records) if split == ALL else [r for s, group in by_scene.items() if split_of(s) == split
+                                                 for r in group]
+        if not rs:
+            continue
+        out[split] = aggregate(rs)
+        out[split]["collision_episodes"] = sum(1 for r in rs if r.get("collisions", 0) > 0)
+        if all(k in r for r in rs for k in ("geodesic_distance", "start", "goal")):
+            out[split]["by_difficulty"] = aggregate_by_difficulty(rs)
     return out
 
 

@@ -27,14 +27,11 @@ from gymnasium import spaces
 
 from stereonav import constants as K
 from stereonav.envs.episode import Episode
+from stereonav.envs.rules import MAX_STEPS, SUCCESS_DISTANCE, apply_step
 from stereonav.geometry.camera import CameraSpec
 from stereonav.geometry.frames import goal_in_robot_frame
 from stereonav.geometry.grid import POLICY_GRID_SIZES, GridSpec, pool_grid, voxelize_depth
-from stereonav.geometry.robot import RobotSpec, integrate_unicycle
-
-SUCCESS_RADIUS = 0.36  # Habitat challenge: 2 × robot radius
-MAX_STEPS = 500
-SWEEP_STEP = 0.05  # metres between footprint checks along a step, so thin walls cannot be tunnelled
+from stereonav.geometry.robot import RobotSpec
 
 
 class PointNavEnv(gym.Env):
@@ -49,7 +46,7 @@ class PointNavEnv(gym.Env):
         grid_n: int = 64,
         max_steps: int = MAX_STEPS,
         end_on_collision: bool = True,
-        success_radius: float = SUCCESS_RADIUS,
+        success_radius: float = SUCCESS_DISTANCE,
         control_period: float = 0.2,
         randomize_lights: bool = True,
         render_mode: str | None = None,
@@ -162,15 +159,12 @@ class PointNavEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         if self._done:
             raise RuntimeError("the episode has ended: call reset()")
-        v, w = self.robot.clip_action(action)
-        target = integrate_unicycle(self._pose, v, w, self.robot.control_period)
-        collided = self._swept_collision(self._pose, target)
+        pose, collided, travelled = apply_step(self._pose, action, self.robot, self.world.collides)
         if collided:
             self._collisions += 1
         else:
-            self._path_length += math.hypot(target[0] - self._pose[0], target[1] - self._pose[1])
-            self._pose = target
-            self._pose[2] = math.atan2(math.sin(target[2]), math.cos(target[2]))
+            self._path_length += travelled
+            self._pose = pose
             self.world.set_pose(self._pose)
         self._steps += 1
         success = self._distance() <= self.success_radius
@@ -198,17 +192,6 @@ class PointNavEnv(gym.Env):
             self._world = None
 
     # -- internals ----------------------------------------------------------------------------
-    def _swept_collision(self, start: np.ndarray, end: np.ndarray) -> bool:
-        dist = math.hypot(end[0] - start[0], end[1] - start[1])
-        n = max(1, math.ceil(dist / SWEEP_STEP))
-        world = self.world
-        for i in range(1, n + 1):
-            t = i / n
-            pose = start + t * (end - start)
-            if world.collides(pose):
-                return True
-        return False
-
     def _distance(self) -> float:
         g = self.episode.goal
         return math.hypot(g[0] - self._pose[0], g[1] - self._pose[1])

@@ -6,17 +6,17 @@ Kept import-light: submodules that need the simulator or torch are imported wher
 from stereonav.envs.metrics import (
     SUCCESS_DISTANCE,
     aggregate,
-    aggregate_by_split,
     episode_metrics,
     is_success,
     navigation_error,
     spl,
+    summarize,
 )
 
 __all__ = [
     "SUCCESS_DISTANCE",
     "aggregate",
-    "aggregate_by_split",
+    "summarize",
     "episode_metrics",
     "is_success",
     "navigation_error",

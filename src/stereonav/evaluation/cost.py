@@ -34,7 +34,7 @@ PAPER_TABLE = {  # paper Table III: MACs, params (at 672×376 on an RTX 4070)
 }
 
 
-def _batch(camera: CameraSpec, b: int = 1, n: int = 64) -> dict:
+def random_inputs(camera: CameraSpec, b: int = 1, n: int = 64) -> dict:
     g = torch.Generator().manual_seed(0)
     h, w = camera.height, camera.width
     return {
@@ -96,7 +96,7 @@ def grid_size_cost(camera: CameraSpec, sizes=POLICY_GRID_SIZES) -> dict[int, dic
         torch.manual_seed(0)
         model = build_model("snn", camera=camera, policy_grid=n).eval()
         out[n] = {"params": sum(p.numel() for p in model.parameters()),
-                  "macs": int(round(count_macs(model, _batch(camera, n=n))))}
+                  "macs": int(round(count_macs(model, random_inputs(camera, n=n))))}
     return out
 
 
@@ -145,7 +145,7 @@ def train_step_rate(camera: CameraSpec, batch_size: int = 16, steps: int = 3, bf
 
     model = build_model("snn", camera=camera, stage="joint").train()
     opt = torch.optim.Adam(model.parameters(), lr=1e-3)
-    batch = _batch(camera, batch_size)
+    batch = random_inputs(camera, batch_size)
 
     def step():
         opt.zero_grad(set_to_none=True)
@@ -191,7 +191,7 @@ def run(quick: bool = False, resolutions=((336, 188), (672, 376)), methods=METHO
                      "load_average_start": _loadavg()}
     for w, h in resolutions:
         camera = CameraSpec(w, h)
-        batch = _batch(camera)
+        batch = random_inputs(camera)
         for method in methods:
             torch.manual_seed(0)
             options = dict((method_options or {}).get(method, {}))
@@ -236,86 +236,3 @@ def format_table(results: dict) -> str:
             lines.append(f"SNN joint training step ({kind}), batch {t['batch']}: {t['step_s']:.2f} s "
                          f"({t['samples_per_s']:.1f} samples/s)")
     return "\n".join(lines)
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m stereonav.evaluation.cost [--quick] [--json]`` (the CLI wires ``stereonav bench --models`` here)."""
-    import argparse
-    import json
-
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true")
-    parser.add_argument("--json", action="store_true")
-    args = parser.parse_args(argv)
-    results = run(quick=args.quick)
-    print(json.dumps(results) if args.json else format_table(results))
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
-
-
-def middlebury_check(figure_path: str | None = None, grid_n: int = 64) -> dict:
-    """SGBM on the real Middlebury Motorcycle pair: disparity errors, voxel IoU, and (optionally) a figure."""
-    import numpy as np
-
-    from stereonav.geometry.grid import GridSpec, pool_grid
-    from stereonav.perception.sgbm import (
-        SGBMParams,
-        disparity_errors,
-        middlebury_motorcycle,
-        middlebury_voxels,
-        sgbm_disparity,
-    )
-
-    pair = middlebury_motorcycle()
-    params = SGBMParams(num_disparities=64, block_size=5)
-    t = time.perf_counter()
-    disp = sgbm_disparity(pair.left, pair.right, params)
-    sgbm_ms = (time.perf_counter() - t) * 1e3
-    err = disparity_errors(disp, pair.disparity)
-    grid = GridSpec(n=grid_n)
-    pred, gt = middlebury_voxels(pair, disp, grid), middlebury_voxels(pair, pair.disparity, grid)
-    out = {**err, "sgbm_ms": sgbm_ms, "voxel_iou_64": float((pred & gt).sum() / max(1, (pred | gt).sum()))}
-    p16, g16 = pool_grid(pred, 16), pool_grid(gt, 16)
-    out["voxel_iou_16"] = float((p16 & g16).sum() / max(1, (p16 | g16).sum()))
-    if figure_path:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig = plt.figure(figsize=(13, 7.5))
-        vmax = float(np.nanmax(pair.disparity))
-        for i, (img, title) in enumerate(
-            [(pair.left, "left image (Middlebury 2014 Motorcycle, ¼ scale)"),
-             (pair.disparity, "ground-truth disparity"),
-             (disp, f"SGBM disparity (EPE {err['epe']:.2f} px, bad-2 {100 * err['bad']:.1f} %)")]
-        ):
-            ax = fig.add_subplot(2, 3, i + 1)
-            ax.imshow(img, cmap=None if img.ndim == 3 else "magma", vmin=0, vmax=vmax if img.ndim == 2 else None)
-            ax.set_title(title, fontsize=9)
-            ax.axis("off")
-        for i, (vox, title) in enumerate([(gt, "voxels from ground-truth disparity"),
-                                          (pred, f"voxels from SGBM (IoU {out['voxel_iou_64']:.2f} at 64³)")]):
-            ax = fig.add_subplot(2, 3, 4 + i, projection="3d")
-            x, y, z = np.nonzero(vox)
-            ax.scatter(z * grid.voxel_size, x * grid.voxel_size + grid.x_min, y * grid.voxel_size, c=z, cmap="viridis", s=2)
-            ax.set_xlabel("z forward (m)")
-            ax.set_ylabel("x left (m)")
-            ax.set_zlabel("y up (m)")
-            ax.set_xlim(0, grid.extent)
-            ax.set_ylim(grid.x_min, -grid.x_min)
-            ax.set_zlim(0, 3)
-            ax.view_init(elev=20, azim=-150)
-            ax.set_title(title, fontsize=9)
-        ax = fig.add_subplot(2, 3, 6)
-        bad = np.abs(disp - pair.disparity)
-        ax.imshow(np.where(np.isfinite(bad), bad, np.nan), cmap="inferno", vmin=0, vmax=4)
-        ax.set_title("|SGBM − GT| (px, 0–4; blank = no match / no GT)", fontsize=9)
-        ax.axis("off")
-        fig.tight_layout()
-        fig.savefig(figure_path, dpi=90)
-        plt.close(fig)
-    return out

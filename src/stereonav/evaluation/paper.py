@@ -23,13 +23,6 @@ Every number is keyed by *our* method names (:mod:`stereonav.methods`).
 
 from __future__ import annotations
 
-from types import MappingProxyType
-
-from stereonav.methods import all_methods
-
-# Our method key -> the paper's column label (each method's ``paper_label``).
-PAPER_LABELS = MappingProxyType({m.name: m.paper_label for m in all_methods() if m.paper_label})
-
 # Column order of Table I (our keys).
 PAPER_METHODS: tuple[str, ...] = ("resnet", "mono-depth", "stereo-depth", "snn", "gt-grid")
 
@@ -52,7 +45,6 @@ NOVEL_SCENES: tuple[str, ...] = (
 )
 
 # Episodes per scene in the paper's evaluation (SR values are multiples of 0.1).
-EPISODES_PER_SCENE = 10
 
 # Row layout of Table I: scene -> (SR, SPL, NE), each a tuple in PAPER_METHODS order.
 _TABLE_I_ROWS: dict[str, tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]] = {
@@ -106,9 +98,6 @@ COMPUTATION_COST: dict[str, dict] = {
     "stereo-depth": {"macs": 300.34e9, "params": 13.11e6, "real_time": False},
     "snn": {"macs": 9.53e9, "params": 1.15e6, "real_time": True},
 }
-COMPUTATION_COST_LABELS = MappingProxyType(
-    {"resnet": "ResNet", "mono-depth": "Depth Anything", "stereo-depth": "MobileStereoNet", "snn": "SNN (Ours)"}
-)
 
 # Table III: SNN over all 13 scenes, with / without modular (staged) training.
 MODULAR_ABLATION: dict[str, dict[str, float]] = {

@@ -17,6 +17,7 @@ figure ``topview.png`` (predicted vs ground-truth obstacle columns for a few fra
 from __future__ import annotations
 
 import math
+import time
 from pathlib import Path
 
 import numpy as np
@@ -194,3 +195,66 @@ def write_results(results: dict, out: Path) -> Path:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     return write_json(out / "perception.json", results)
+
+
+def middlebury_check(figure_path: str | None = None, grid_n: int = 64) -> dict:
+    """SGBM on the real Middlebury Motorcycle pair: disparity errors, voxel IoU, and (optionally) a figure."""
+    from stereonav.geometry.grid import GridSpec, pool_grid
+    from stereonav.perception.sgbm import (
+        SGBMParams,
+        disparity_errors,
+        middlebury_motorcycle,
+        middlebury_voxels,
+        sgbm_disparity,
+    )
+
+    pair = middlebury_motorcycle()
+    params = SGBMParams(num_disparities=64, block_size=5)
+    t = time.perf_counter()
+    disp = sgbm_disparity(pair.left, pair.right, params)
+    sgbm_ms = (time.perf_counter() - t) * 1e3
+    err = disparity_errors(disp, pair.disparity)
+    grid = GridSpec(n=grid_n)
+    pred, gt = middlebury_voxels(pair, disp, grid), middlebury_voxels(pair, pair.disparity, grid)
+    out = {**err, "sgbm_ms": sgbm_ms, "voxel_iou_64": float((pred & gt).sum() / max(1, (pred | gt).sum()))}
+    p16, g16 = pool_grid(pred, 16), pool_grid(gt, 16)
+    out["voxel_iou_16"] = float((p16 & g16).sum() / max(1, (p16 | g16).sum()))
+    if figure_path:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig = plt.figure(figsize=(13, 7.5))
+        vmax = float(np.nanmax(pair.disparity))
+        for i, (img, title) in enumerate(
+            [(pair.left, "left image (Middlebury 2014 Motorcycle, ¼ scale)"),
+             (pair.disparity, "ground-truth disparity"),
+             (disp, f"SGBM disparity (EPE {err['epe']:.2f} px, bad-2 {100 * err['bad']:.1f} %)")]
+        ):
+            ax = fig.add_subplot(2, 3, i + 1)
+            ax.imshow(img, cmap=None if img.ndim == 3 else "magma", vmin=0, vmax=vmax if img.ndim == 2 else None)
+            ax.set_title(title, fontsize=9)
+            ax.axis("off")
+        for i, (vox, title) in enumerate([(gt, "voxels from ground-truth disparity"),
+                                          (pred, f"voxels from SGBM (IoU {out['voxel_iou_64']:.2f} at 64³)")]):
+            ax = fig.add_subplot(2, 3, 4 + i, projection="3d")
+            x, y, z = np.nonzero(vox)
+            ax.scatter(z * grid.voxel_size, x * grid.voxel_size + grid.x_min, y * grid.voxel_size, c=z, cmap="viridis", s=2)
+            ax.set_xlabel("z forward (m)")
+            ax.set_ylabel("x left (m)")
+            ax.set_zlabel("y up (m)")
+            ax.set_xlim(0, grid.extent)
+            ax.set_ylim(grid.x_min, -grid.x_min)
+            ax.set_zlim(0, 3)
+            ax.view_init(elev=20, azim=-150)
+            ax.set_title(title, fontsize=9)
+        ax = fig.add_subplot(2, 3, 6)
+        bad = np.abs(disp - pair.disparity)
+        ax.imshow(np.where(np.isfinite(bad), bad, np.nan), cmap="inferno", vmin=0, vmax=4)
+        ax.set_title("|SGBM − GT| (px, 0–4; blank = no match / no GT)", fontsize=9)
+        ax.axis("off")
+        fig.tight_layout()
+        fig.savefig(figure_path, dpi=90)
+        plt.close(fig)
+    return out

@@ -1,4 +1,4 @@
-"""Aggregate episode records into per-scene and per-split SR / SPL / NE (mean ± standard error).
+"""The summary of an evaluation as a Markdown table (:func:`stereonav.envs.metrics.summarize` makes it).
 
 Every split also reports its figures by difficulty bucket (``"by_difficulty"``: geodesic /
 Euclidean start–goal ratio < 1.05, 1.05–1.3, ≥ 1.3; :func:`~stereonav.envs.metrics.difficulty_bucket`).
@@ -6,29 +6,8 @@ Euclidean start–goal ratio < 1.05, 1.05–1.3, ≥ 1.3; :func:`~stereonav.envs
 
 from __future__ import annotations
 
-from stereonav.envs.metrics import DIFFICULTY_BUCKETS, aggregate, aggregate_by_difficulty
-
-SPLITS = ("seen", "novel", "all")
-
-
-def summarize(records: list[dict]) -> dict:
-    """``{"per_scene": {scene: agg}, "seen": agg, "novel": agg, "all": agg}`` (a split with no episode is omitted).
-
-    Each split's ``agg`` also holds ``"by_difficulty": {bucket: agg}`` (empty buckets left out) and
-    ``"collision_episodes"``, the number of its episodes with at least one collision.
-    """
-    per_scene: dict[str, dict] = {}
-    for scene in dict.fromkeys(r["scene"] for r in records):
-        rs = [r for r in records if r["scene"] == scene]
-        per_scene[scene] = {"split": rs[0].get("split"), **aggregate(rs)}
-    out: dict = {"per_scene": per_scene}
-    for split in SPLITS:
-        rs = records if split == "all" else [r for r in records if r.get("split") == split]
-        if rs:
-            out[split] = aggregate(rs)
-            out[split]["by_difficulty"] = aggregate_by_difficulty(rs)
-            out[split]["collision_episodes"] = sum(1 for r in rs if r.get("collisions", 0) > 0)
-    return out
+from stereonav.constants import SPLITS
+from stereonav.envs.metrics import DIFFICULTY_BUCKETS, summarize  # noqa: F401 — the one summary, re-exported
 
 
 def _fmt(agg: dict, key: str) -> str:

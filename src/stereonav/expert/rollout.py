@@ -1,11 +1,9 @@
 """A pure-Python kinematic PointNav rollout on an occupancy grid (no simulator).
 
-Mirrors the environment's rules (``envs/pointnav.py``) on the 2-D map: actions are clipped to the
-robot's limits, the robot moves by exact unicycle integration, a step whose swept footprint
-(checked every ``sweep_step`` metres along the straight line between the poses, as the
-environment does) overlaps an obstacle cell is refused and counted as a collision; the episode
-ends as a success when the centre is within ``success_distance`` of the goal after a step, as a
-failure on a collision (``end_on_collision``), or after ``max_steps``.
+The environment's own step rules (:mod:`stereonav.envs.rules`) on the 2-D map instead of the
+simulator: a step whose swept footprint overlaps an obstacle cell is refused and counted as a
+collision; the episode ends as a success when the centre is within ``success_distance`` of the
+goal after a step, as a failure on a collision (``end_on_collision``), or after ``max_steps``.
 
 Handy for testing any Agent against ground truth quickly: a 500-step episode costs milliseconds
 plus the agent's own time.
@@ -19,22 +17,13 @@ from typing import Any
 import numpy as np
 
 from stereonav import constants as K
-from stereonav.envs.metrics import SUCCESS_DISTANCE, navigation_error, spl
+from stereonav.envs.metrics import navigation_error, spl
+from stereonav.envs.rules import SUCCESS_DISTANCE, apply_step
 from stereonav.geometry.frames import goal_in_robot_frame
-from stereonav.geometry.robot import RobotSpec, integrate_unicycle
+from stereonav.geometry.robot import RobotSpec
 from stereonav.navigation.collision import footprint_collides
 from stereonav.navigation.geodesic import geodesic_distance
 from stereonav.navigation.occupancy import OccupancyMap
-
-SWEEP_STEP = 0.05
-"""Metres between footprint checks along a step (the environment's value)."""
-
-
-def swept_collision(occ: OccupancyMap, start, end, radius: float, sweep_step: float = SWEEP_STEP) -> bool:
-    """True when the footprint touches an obstacle cell at any of the points every ``sweep_step`` along ``start → end``."""
-    start, end = np.asarray(start, dtype=np.float64)[:2], np.asarray(end, dtype=np.float64)[:2]
-    n = max(1, math.ceil(float(np.linalg.norm(end - start)) / sweep_step))
-    return any(footprint_collides(occ, start + (i / n) * (end - start), radius) for i in range(1, n + 1))
 
 
 def rollout_on_map(
@@ -74,6 +63,9 @@ def rollout_on_map(
         info = {"pose": pose.copy(), "goal_xy": goal.copy(), "distance_to_goal": d}
         return {K.GOAL: goal_in_robot_frame(pose, goal)}, info
 
+    def hits_obstacle(p: np.ndarray) -> bool:
+        return footprint_collides(occ, p[:2], robot.radius)
+
     obs, info = observe()
     reset_info = dict(info)
     if getattr(agent, "privileged", False):
@@ -87,15 +79,11 @@ def rollout_on_map(
         raw = np.asarray(agent.act(obs, info))
         actions.append(raw.astype(np.float32).reshape(-1))
         in_limits &= bool(np.all(raw >= lo - 1e-6) and np.all(raw <= hi + 1e-6))
-        v, w = robot.clip_action(raw)
-        target = integrate_unicycle(pose, v, w, robot.control_period)
-        collided = swept_collision(occ, pose, target, robot.radius)
+        pose, collided, step_length = apply_step(pose, raw, robot, hits_obstacle)
         if collided:
             collisions += 1
         else:
-            travelled += float(np.linalg.norm(target[:2] - pose[:2]))
-            pose = target
-            pose[2] = math.atan2(math.sin(pose[2]), math.cos(pose[2]))
+            travelled += step_length
         trajectory.append(pose.copy())
         obs, info = observe()
         success = info["distance_to_goal"] <= success_distance

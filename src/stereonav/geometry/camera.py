@@ -15,9 +15,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-NATIVE_RESOLUTION = (672, 376)
-CPU_RESOLUTION = (336, 188)
-
 
 @dataclass(frozen=True)
 class CameraSpec:

@@ -147,12 +147,6 @@ def _inflated(occ: OccupancyMap, radius: float) -> _Inflated:
     return entry
 
 
-def clear_cache() -> None:
-    """Forget every cached inflated map (tests; long-running processes that visit many scenes)."""
-    with _CACHE_LOCK:
-        _CACHE.clear()
-
-
 def inflate(occ: OccupancyMap, radius: float) -> OccupancyMap:
     """The map with every obstacle grown by ``radius`` metres (a disk), outside the map counting as obstacle.
 

@@ -29,6 +29,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from stereonav.constants import SPLITS  # noqa: F401 — the scene splits, one definition
 from stereonav.errors import UnknownSceneError
 from stereonav.sim import assets
 from stereonav.sim.raster import Footprint, free_components, inflate, rasterize
@@ -53,7 +54,6 @@ _NAMED: dict[str, tuple[str, str, int]] = {
     "cafe_1": ("novel", "cafe", 2201),
 }
 SCENE_NAMES: dict[str, str] = {name: split for name, (split, _, _) in _NAMED.items()}
-SPLITS = ("seen", "novel", "all")
 
 EXTRA_SPLIT = "train-extra"
 """Split of the extra training scenes ``proc_apartment_K``: the seen scenes' style and texture and

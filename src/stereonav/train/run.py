@@ -38,6 +38,10 @@ def run_config(method: str, data: Path, preset: Preset, modular: bool, grid_n: i
     }))
 
 
+_RETIRED = frozenset({"preset.model.grid_n"})
+"""Config keys older runs recorded and the code no longer has (the grid size is the run's ``grid``)."""
+
+
 def check_same_run(saved: dict, new: dict) -> None:
     """--resume must continue the same experiment: everything but the volatile entries must match."""
 
@@ -56,7 +60,9 @@ def check_same_run(saved: dict, new: dict) -> None:
         return out
 
     saved, new = flat(strip(saved)), flat(strip(new))
-    diffs = [k for k in sorted(set(saved) | set(new)) if saved.get(k) != new.get(k)]
+    # a field added since the run was saved, at its empty default, or one retired since, is no difference
+    diffs = [k for k in sorted(set(saved) | set(new)) if saved.get(k) != new.get(k)
+             and not (k not in saved and new.get(k) in ({}, None)) and k not in _RETIRED]
     if diffs:
         raise CheckpointError(
             "--resume with a different configuration than the saved run (differs in: "

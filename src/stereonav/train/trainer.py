@@ -39,6 +39,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -351,6 +352,122 @@ def _write_metrics(path: Path, history: list[dict]) -> None:
     write_lines(path, (json.dumps(r) for r in history))
 
 
+@dataclass
+class _ResumePoint:
+    """Where a run starts: its past epochs, best so far, and the saved state to restore (or None)."""
+
+    history: list[dict]
+    best: dict
+    stage: int = 0
+    epoch: int = 0
+    pending: dict | None = None
+
+
+def _resume_point(paths: RunPaths, resume: bool, plan: list[dict], model: nn.Module,
+                  stages: Sequence[Stage]) -> _ResumePoint:
+    start = _ResumePoint(history=[], best={"val_loss": math.inf, "global_epoch": 0})
+    if paths.last.exists() and not resume:
+        raise CheckpointError(f"{paths.last} exists: pass --resume to continue that run, or choose another --out")
+    if not (resume and paths.last.exists()):
+        return start
+    pending = load_train_state(paths.last)
+    if pending["plan"] != plan:
+        raise CheckpointError(f"{paths.last} was written for stages {pending['plan']}, this run plans {plan}")
+    model.load_state_dict(pending["model"])
+    start = _ResumePoint(list(pending["history"]), dict(pending["best"]), int(pending["stage_index"]),
+                         int(pending["epoch_in_stage"]), pending)
+    if start.stage < len(stages) and start.epoch >= stages[start.stage].epochs:
+        start.stage, start.epoch = start.stage + 1, 0  # the saved stage had finished
+        pending["optimizer"] = None
+    return start
+
+
+@dataclass
+class _StageSetup:
+    train_full: Any
+    val_loader: Any
+    optimizer: torch.optim.Optimizer
+    model: nn.Module
+    """What trains: the model, or its DDP wrapper."""
+    shuffle_seed: int
+
+
+def _set_stage_up(raw_model: nn.Module, stage: Stage, si: int, datasets: DatasetFactory, cfg: TrainConfig,
+                  dist: DistInfo, set_stage: Callable[[nn.Module, str], None]) -> _StageSetup:
+    """The model's mode, the stage's data, a fresh optimiser and the DDP wrapper."""
+    set_stage(raw_model, stage.name)
+    train_full, val_ds = datasets(stage)
+    val_ds = _strided(val_ds, cfg.val_frame_stride)  # a fixed subset: epochs stay comparable
+    if len(train_full) < max(1, cfg.frame_stride):
+        raise ValueError(f"stage {stage.name!r}: the training split has {len(train_full)} samples, "
+                         f"fewer than the frame stride {cfg.frame_stride}")
+    val_loader = _val_loader(val_ds, cfg, dist)
+    optimizer = make_optimizer(raw_model, cfg)
+    model: nn.Module = raw_model
+    if dist.distributed:
+        from torch.nn.parallel import DistributedDataParallel as DDP
+
+        model = DDP(raw_model, device_ids=[dist.device.index] if dist.device.type == "cuda" else None,
+                    find_unused_parameters=True)
+    return _StageSetup(train_full, val_loader, optimizer, model, cfg.seed + 1000 * si)
+
+
+def _train_epoch(raw_model: nn.Module, setup: _StageSetup, stage: Stage, si: int, epoch: int, global_epoch: int,
+                 cfg: TrainConfig, dist: DistInfo) -> dict:
+    """One epoch of ``stage``: the strided training subset, the lr of the schedule, then validation."""
+    t0 = time.perf_counter()
+    train_ds = _strided(setup.train_full, cfg.frame_stride, offset=epoch)
+    train_loader = _train_loader(train_ds, cfg, dist, seed=setup.shuffle_seed)
+    train_loader.sampler.set_epoch(epoch)  # the shuffle of (seed, stage, epoch)
+    train_loader.generator.manual_seed(setup.shuffle_seed * 100_003 + epoch)  # worker seeds, likewise
+    for group in setup.optimizer.param_groups:
+        group["lr"] = epoch_lr(cfg, epoch, stage.epochs)
+    train = train_one_epoch(setup.model, train_loader, setup.optimizer, cfg, dist,
+                            desc=f"{stage.name} {epoch + 1}/{stage.epochs}")
+    if cfg.bn_recalibration_samples > 0:
+        recalibrate_batchnorm(raw_model, setup.train_full, cfg.bn_recalibration_samples, max(64, cfg.batch_size),
+                              seed=setup.shuffle_seed * 7 + epoch, device=dist.device)
+    train_seconds = time.perf_counter() - t0
+    val = evaluate(raw_model, setup.val_loader, cfg, dist) if setup.val_loader is not None else {}
+    seconds = time.perf_counter() - t0
+    return {
+        "stage": stage.name, "stage_index": si, "epoch": epoch + 1, "global_epoch": global_epoch,
+        "train_loss": train.pop("loss"), "val_loss": val.pop("loss", None),
+        "train": train, "val": val, "train_samples": len(train_ds), "seconds": seconds,
+        "samples_per_s": len(train_ds) / train_seconds if train_seconds > 0 else None,
+    }
+
+
+def _save_epoch(record: dict, raw_model: nn.Module, optimizer, paths: RunPaths, plan: list[dict], history: list[dict],
+                best: dict, last_stage: bool, export: ExportFn, writer) -> dict:
+    """After an epoch (main process): the best model, the resumable state, metrics.jsonl, TensorBoard; returns best."""
+    criterion = record["val_loss"] if record["val_loss"] is not None else record["train_loss"]
+    if last_stage and criterion < best["val_loss"]:
+        best = {"val_loss": criterion, "global_epoch": record["global_epoch"]}
+        export(paths.best, raw_model, {"stage": record["stage"], "global_epoch": record["global_epoch"],
+                                       "val_loss": criterion})
+    _atomic_save({
+        "format": STATE_FORMAT, "version": STATE_VERSION, "plan": plan,
+        "stage_index": record["stage_index"], "epoch_in_stage": record["epoch"],
+        "model": raw_model.state_dict(), "optimizer": optimizer.state_dict(),
+        "rng": capture_rng(), "history": history, "best": best,
+    }, paths.last)
+    with paths.metrics.open("a") as f:
+        f.write(json.dumps(record) + "\n")
+    stage, step = record["stage"], record["global_epoch"]
+    writer.add_scalar(f"{stage}/train/loss", record["train_loss"], step)
+    for k, v in record["train"].items():
+        writer.add_scalar(f"{stage}/train/{k}", v, step)
+    if record["val_loss"] is not None:
+        writer.add_scalar(f"{stage}/val/loss", record["val_loss"], step)
+    for k, v in record["val"].items():
+        writer.add_scalar(f"{stage}/val/{k}", v, step)
+    writer.add_scalar("speed/train_samples_per_s", record["samples_per_s"] or 0.0, step)
+    writer.flush()
+    _log_line(record)
+    return best
+
+
 def fit(
     model: nn.Module,
     stages: Sequence[Stage],
@@ -372,29 +489,18 @@ def fit(
     checkpoint format). ``stop_after_epochs`` ends this invocation after that many epochs (the
     state is saved; ``resume=True`` continues) — for time-sliced jobs and the resume tests.
     The caller seeds torch before building the model and writes ``config.json``.
+
+    Per stage: set it up (:func:`_set_stage_up`), then per epoch train and validate
+    (:func:`_train_epoch`) and save (:func:`_save_epoch`); at the stage's end its checkpoint and
+    the curves; at the run's end ``model.pt``.
     """
     dist = dist or DistInfo()
     paths = RunPaths(Path(out_dir))
     raw_model = model.to(dist.device)
     stage_offsets = [sum(s.epochs for s in stages[:i]) for i in range(len(stages))]
     plan = [{"name": s.name, "epochs": s.epochs} for s in stages]
-
-    # ---- where to start
-    history: list[dict] = []
-    best: dict = {"val_loss": math.inf, "global_epoch": 0}
-    start_stage, start_epoch, pending = 0, 0, None
-    if paths.last.exists() and not resume:
-        raise CheckpointError(f"{paths.last} exists: pass --resume to continue that run, or choose another --out")
-    if resume and paths.last.exists():
-        pending = load_train_state(paths.last)
-        if pending["plan"] != plan:
-            raise CheckpointError(f"{paths.last} was written for stages {pending['plan']}, this run plans {plan}")
-        raw_model.load_state_dict(pending["model"])
-        history, best = list(pending["history"]), dict(pending["best"])
-        start_stage, start_epoch = int(pending["stage_index"]), int(pending["epoch_in_stage"])
-        if start_stage < len(stages) and start_epoch >= stages[start_stage].epochs:
-            start_stage, start_epoch = start_stage + 1, 0  # the saved stage had finished
-            pending["optimizer"] = None
+    start = _resume_point(paths, resume, plan, raw_model, stages)
+    history, best, pending = start.history, start.best, start.pending
 
     writer = None
     if dist.is_main:
@@ -406,35 +512,19 @@ def fit(
 
     epochs_this_run = 0
     stopped = False
-    for si in range(start_stage, len(stages)):
+    for si in range(start.stage, len(stages)):
         if stop_after_epochs is not None and epochs_this_run >= stop_after_epochs:
             stopped = True  # stopped at a stage boundary: no need to set the next stage up
             break
         stage = stages[si]
-        resuming_here = pending is not None and si == start_stage
-        if resuming_here and start_epoch == 0:
+        resuming_here = pending is not None and si == start.stage
+        if resuming_here and start.epoch == 0:
             restore_rng(pending["rng"])  # a stage boundary: the uninterrupted run sets up from here too
-
-        # ---- set the stage up: model mode, data, optimiser, DDP wrapper
-        set_stage(raw_model, stage.name)
-        train_full, val_ds = datasets(stage)
-        val_ds = _strided(val_ds, cfg.val_frame_stride)  # a fixed subset: epochs stay comparable
-        if len(train_full) < max(1, cfg.frame_stride):
-            raise ValueError(f"stage {stage.name!r}: the training split has {len(train_full)} samples, "
-                             f"fewer than the frame stride {cfg.frame_stride}")
-        shuffle_seed = cfg.seed + 1000 * si
-        val_loader = _val_loader(val_ds, cfg, dist)
-        optimizer = make_optimizer(raw_model, cfg)
-        model_for_train: nn.Module = raw_model
-        if dist.distributed:
-            from torch.nn.parallel import DistributedDataParallel as DDP
-
-            model_for_train = DDP(raw_model, device_ids=[dist.device.index] if dist.device.type == "cuda" else None,
-                                  find_unused_parameters=True)
+        setup = _set_stage_up(raw_model, stage, si, datasets, cfg, dist, set_stage)
         first_epoch = 0
-        if resuming_here and start_epoch > 0:
-            optimizer.load_state_dict(pending["optimizer"])
-            first_epoch = start_epoch
+        if resuming_here and start.epoch > 0:
+            setup.optimizer.load_state_dict(pending["optimizer"])
+            first_epoch = start.epoch
             restore_rng(pending["rng"])  # mid-stage: the uninterrupted run went straight into this epoch
         pending = pending if not resuming_here else None
 
@@ -442,61 +532,17 @@ def fit(
             if stop_after_epochs is not None and epochs_this_run >= stop_after_epochs:
                 stopped = True
                 break
-            global_epoch = stage_offsets[si] + epoch + 1
-            t0 = time.perf_counter()
-            train_ds = _strided(train_full, cfg.frame_stride, offset=epoch)
-            train_loader = _train_loader(train_ds, cfg, dist, seed=shuffle_seed)
-            train_loader.sampler.set_epoch(epoch)  # the shuffle of (seed, stage, epoch)
-            train_loader.generator.manual_seed(shuffle_seed * 100_003 + epoch)  # worker seeds, likewise
-            for group in optimizer.param_groups:
-                group["lr"] = epoch_lr(cfg, epoch, stage.epochs)
-            train = train_one_epoch(model_for_train, train_loader, optimizer, cfg, dist,
-                                    desc=f"{stage.name} {epoch + 1}/{stage.epochs}")
-            if cfg.bn_recalibration_samples > 0:
-                recalibrate_batchnorm(raw_model, train_full, cfg.bn_recalibration_samples, max(64, cfg.batch_size),
-                                      seed=shuffle_seed * 7 + epoch, device=dist.device)
-            train_seconds = time.perf_counter() - t0
-            val = evaluate(raw_model, val_loader, cfg, dist) if val_loader is not None else {}
-            seconds = time.perf_counter() - t0
-            record = {
-                "stage": stage.name, "stage_index": si, "epoch": epoch + 1, "global_epoch": global_epoch,
-                "train_loss": train.pop("loss"), "val_loss": val.pop("loss", None),
-                "train": train, "val": val, "train_samples": len(train_ds), "seconds": seconds,
-                "samples_per_s": len(train_ds) / train_seconds if train_seconds > 0 else None,
-            }
+            record = _train_epoch(raw_model, setup, stage, si, epoch, stage_offsets[si] + epoch + 1, cfg, dist)
             history.append(record)
             epochs_this_run += 1
-
             if dist.is_main:
-                criterion = record["val_loss"] if record["val_loss"] is not None else record["train_loss"]
-                if si == len(stages) - 1 and criterion < best["val_loss"]:
-                    best = {"val_loss": criterion, "global_epoch": global_epoch}
-                    export(paths.best, raw_model, {"stage": stage.name, "global_epoch": global_epoch,
-                                                   "val_loss": criterion})
-                _atomic_save({
-                    "format": STATE_FORMAT, "version": STATE_VERSION, "plan": plan,
-                    "stage_index": si, "epoch_in_stage": epoch + 1,
-                    "model": raw_model.state_dict(), "optimizer": optimizer.state_dict(),
-                    "rng": capture_rng(), "history": history, "best": best,
-                }, paths.last)
-                with paths.metrics.open("a") as f:
-                    f.write(json.dumps(record) + "\n")
-                writer.add_scalar(f"{stage.name}/train/loss", record["train_loss"], global_epoch)
-                for k, v in train.items():
-                    writer.add_scalar(f"{stage.name}/train/{k}", v, global_epoch)
-                if record["val_loss"] is not None:
-                    writer.add_scalar(f"{stage.name}/val/loss", record["val_loss"], global_epoch)
-                for k, v in val.items():
-                    writer.add_scalar(f"{stage.name}/val/{k}", v, global_epoch)
-                writer.add_scalar("speed/train_samples_per_s", record["samples_per_s"] or 0.0, global_epoch)
-                writer.flush()
-                _log_line(record)
+                best = _save_epoch(record, raw_model, setup.optimizer, paths, plan, history, best,
+                                   si == len(stages) - 1, export, writer)
             barrier(dist)
         if stopped:
             break
 
-        # ---- end of the stage
-        if dist.is_main:
+        if dist.is_main:  # the end of the stage
             if cfg.keep_stage_checkpoints:
                 export(paths.stage(stage.name), raw_model, {"stage": stage.name, "global_epoch": len(history)})
             from stereonav.train.curves import plot_curves
