@@ -61,12 +61,12 @@ def time_runtimes(source: dict, rounds: int = 3, calls: int = 10, threads: int =
     """``{runtime: {median_ms, hz, ratio_to_eager_fp32, rounds}}`` (or a string saying why not).
 
     Every (round, runtime) runs in its own process, the runtimes in turn within a round: in one
-    process the runtimes' thread pools slow each other down (measured here: the optimised bf16
+    process the runtimes' thread pools slow each other down (docs/models.md: the optimised bf16
     path took 104 ms a call beside an ONNX Runtime session and 69 ms alone), and interleaving
     the rounds spreads a load change over all of them. Each child runs its runtime at its fastest
-    setting measured here: OpenMP's default wait policy for torch (the CLI's
+    setting (docs/models.md): OpenMP's default wait policy for torch (the CLI's
     ``OMP_WAIT_POLICY=PASSIVE`` is removed: it made the optimised bf16 SNN ~1.4× slower) and ORT
-    without spinning threads (spinning made it ~1.5× slower on this 2-core machine). The ONNX
+    without spinning threads (spinning made it ~1.5× slower on a 2-core CPU). The ONNX
     export is made once, here.
     """
     import json

@@ -8,9 +8,10 @@ import sys
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    from stereonav.cli.options import add_camera_option, add_preset_option
+    from stereonav.cli.options import add_camera_option, add_preset_option, add_set_option
 
     add_preset_option(p, "the size, camera, episodes per scene and step limit of the collection")
+    add_set_option(p)
     p.add_argument("--scenes", nargs="+", default=["seen"],
                    help="'seen', 'extra:N' (N extra seen-style training scenes proc_apartment_0..N-1) or "
                         "scene names (novel scenes are refused)")
@@ -70,12 +71,11 @@ def _dataset_settings(args: argparse.Namespace) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
-    from stereonav.cli.options import resolve_camera
-    from stereonav.configs import get_preset
+    from stereonav.cli.options import resolve_camera, resolve_preset
     from stereonav.geometry.camera import CameraSpec
     from stereonav.pipeline.collect import CollectConfig, collect, resolve_scenes
 
-    preset = get_preset(args.preset)
+    preset = resolve_preset(args.preset, args.set)
     scenes = resolve_scenes(args.scenes, allow_novel=args.allow_novel)
     inherited = _dataset_settings(args)
     try:

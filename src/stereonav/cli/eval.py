@@ -28,9 +28,10 @@ def configure(p: argparse.ArgumentParser) -> None:
                    help="test: the fixed episodes (final numbers only); val: validation episodes from their own "
                         "seed stream, for choosing recipes (with --scenes val: the seen scenes and six procedural "
                         "ones; docs/policy.md)")
-    from stereonav.cli.options import add_preset_option
+    from stereonav.cli.options import add_preset_option, add_set_option
 
     add_preset_option(p, "episodes per scene and the step limit")
+    add_set_option(p)
     p.add_argument("--episodes-per-scene", type=int, default=None,
                    help="episodes per scene (the fixed ones, in order; default: the preset's)")
     p.add_argument("--out", required=True, type=Path, help="output directory (resumes if it holds episodes.jsonl)")
@@ -52,13 +53,13 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from stereonav.configs import get_preset
+    from stereonav.cli.options import resolve_preset
     from stereonav.errors import StereoNavError
     from stereonav.evaluation.runner import evaluate, resolve_scenes
     from stereonav.evaluation.summary import format_summary, summarize
     from stereonav.pipeline.agents import make_agent
 
-    preset = get_preset(args.preset)
+    preset = resolve_preset(args.preset, args.set)
     if args.episodes_per_scene is None:
         args.episodes_per_scene = preset.eval.episodes_per_scene
     if args.max_steps is None:

@@ -13,6 +13,24 @@ def add_preset_option(p: argparse.ArgumentParser, what: str) -> None:
                    help=f"the preset whose values are the defaults here: {what}")
 
 
+def add_set_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                   help="override any field of the preset (sections data, model, train, eval; e.g. "
+                        "train.batch_size=64, data.camera='{\"hfov_deg\": 70}'); repeatable, applied last; "
+                        "the run's saved config records the result")
+
+
+def resolve_preset(name: str, overrides) -> object:
+    """The named preset with ``--set`` overrides; a bad override is a clear error (exit code 2)."""
+    from stereonav.configs.presets import apply_overrides, get_preset
+    from stereonav.errors import ConfigError
+
+    try:
+        return apply_overrides(get_preset(name), overrides)
+    except ValueError as exc:
+        raise ConfigError(f"--set: {exc}") from None
+
+
 def _camera_field(text: str) -> tuple[str, float]:
     key, sep, value = text.partition("=")
     fields = ("hfov_deg", "baseline", "mount_height", "znear", "zfar")

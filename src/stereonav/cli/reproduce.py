@@ -30,6 +30,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seeds", type=int, nargs="+", default=None, metavar="S",
                    help="also train and evaluate the cheap runs (gt-grid, its ablations, sgbm) with these "
                         "training seeds, as RUN-seedS; report/seeds.md gives SR mean ± spread over seeds")
+    from stereonav.cli.options import add_set_option
+
+    add_set_option(p)
     p.add_argument("--skip-cost", action="store_true", help="skip the computation-cost benchmark")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
 
@@ -55,6 +58,7 @@ def run(args: argparse.Namespace) -> int:
             raise StereoNavError(f"unknown run(s) {', '.join(bad)}; choose from {', '.join(sorted(known))}")
         runs = tuple(r for r in all_runs if r.name in args.only)
     paths = reproduce(args.preset, args.out, runs=runs, workers=args.workers, progress=not args.no_progress,
-                      skip_cost=args.skip_cost, threads=args.threads, recipe=args.recipe, seeds=args.seeds)
+                      skip_cost=args.skip_cost, threads=args.threads, recipe=args.recipe, seeds=args.seeds,
+                      overrides=args.set)
     print(f"report written: {paths.get('report')}")
     return 0

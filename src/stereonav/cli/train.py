@@ -82,6 +82,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--init-modules", nargs="+", default=None, metavar="PREFIX",
                    help="with --init-from: copy only the parameters under these module names (e.g. "
                         "perception); default: every parameter whose name and shape match")
+    from stereonav.cli.options import add_set_option
+
+    add_set_option(p)
     p.add_argument("--device", default="auto", choices=("auto", "cpu", "cuda"), help="where to train")
     p.add_argument("--stop-after", type=int, default=None, metavar="N",
                    help="stop after N epochs in this invocation (resumable with --resume)")
@@ -124,7 +127,13 @@ def resolve_preset(args: argparse.Namespace):
         options["resnet_weights"] = str(args.resnet_weights.resolve())
     from stereonav.configs.recipes import apply_recipe
 
-    return apply_recipe(preset, args.method, args.recipe, train_overrides=train, model_overrides=options)
+    preset = apply_recipe(preset, args.method, args.recipe, train_overrides=train, model_overrides=options)
+    from stereonav.configs.presets import apply_overrides
+
+    try:
+        return apply_overrides(preset, args.set)
+    except ValueError as exc:
+        raise SystemExit(f"stereonav train: error: --set: {exc}") from None
 
 
 def _runs_on_cpu(device: str) -> bool:

@@ -9,6 +9,7 @@ conventions (camera, grid, robot) are in :mod:`stereonav.geometry`.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -233,3 +234,37 @@ def from_dict(d: dict) -> Preset:
     if unknown:
         raise ValueError(f"unknown Preset field(s): {', '.join(sorted(unknown))}")
     return Preset(**d, **kwargs)
+
+
+def apply_overrides(preset: Preset, overrides: Sequence[str]) -> Preset:
+    """``preset`` with dotted ``SECTION.FIELD=VALUE`` overrides (``train.batch_size=64``,
+    ``data.camera={"hfov_deg": 70}``); a value is JSON where it parses, else a string. An unknown
+    section or field, or a value of the wrong kind, raises ``ValueError`` naming it."""
+    import json
+
+    sections = {f.name for f in dataclasses.fields(Preset) if dataclasses.is_dataclass(getattr(preset, f.name))}
+    changes: dict[str, dict] = {}
+    for text in overrides:
+        key, sep, raw = text.partition("=")
+        section, dot, name = key.strip().partition(".")
+        if not sep or not dot or not name:
+            raise ValueError(f"expected SECTION.FIELD=VALUE (e.g. train.batch_size=64), got {text!r}")
+        if section not in sections:
+            raise ValueError(f"{text!r}: unknown section {section!r}; choose one of {', '.join(sorted(sections))}")
+        fields = {f.name: f for f in dataclasses.fields(getattr(preset, section))}
+        if name not in fields:
+            raise ValueError(f"{text!r}: {section} has no field {name!r}; its fields: {', '.join(fields)}")
+        try:
+            value = json.loads(raw)
+        except ValueError:
+            value = raw
+        current = getattr(getattr(preset, section), name)
+        if isinstance(current, tuple) and isinstance(value, list):
+            value = tuple(value)
+        if current is not None and not isinstance(value, type(current)) and not (
+                isinstance(current, float) and isinstance(value, int) and not isinstance(value, bool)):
+            raise ValueError(f"{text!r}: {section}.{name} is a {type(current).__name__}, got {value!r}")
+        if isinstance(current, float) and isinstance(value, int):
+            value = float(value)
+        changes.setdefault(section, {})[name] = value
+    return preset.replace(**changes)

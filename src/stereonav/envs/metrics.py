@@ -173,7 +173,7 @@ def summarize(records: Sequence[Mapping], scene_splits: Mapping[str, str] | None
 # ----------------------------------------------------------------------------------------------
 
 DIFFICULTY_EDGES: tuple[float, float] = (1.05, 1.3)
-"""Bucket edges of the geodesic / Euclidean start–goal ratio (issue 11)."""
+"""Bucket edges of the geodesic / Euclidean start–goal ratio (docs/results.md, "by difficulty")."""
 DIFFICULTY_BUCKETS: tuple[str, ...] = ("<1.05", "1.05-1.3", ">=1.3")
 """Bucket names, easiest first: near-straight, one bend, winding."""
 

@@ -60,7 +60,7 @@ class PlannerConfig:
     miss_weight: float = 0.0
     """A cell is an obstacle while hits > miss_weight · misses; 0 = once seen occupied, always."""
     memory: bool = True
-    """False: the map holds the current frame only (the memoryless arc planner of issue 11)."""
+    """False: the map holds the current frame only (a memoryless arc planner, the reference in docs/policy.md)."""
     max_range: float | None = None
     """Metres from the camera beyond which a frame's columns are ignored (None: the whole grid).
     Stereo depth error grows with the square of the distance (1 px of disparity is ~0.45 m at

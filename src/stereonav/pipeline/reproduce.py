@@ -140,7 +140,7 @@ def _mark(out: Path, state: dict, stage: str) -> None:
 
 def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] | None = None, workers: int = 2,
               progress: bool = True, skip_cost: bool = False, threads: int | None = None,
-              recipe: str | None = None, seeds=None) -> dict:
+              recipe: str | None = None, seeds=None, overrides=()) -> dict:
     """Run (or continue) the reproduction in ``out``; returns the report's paths.
 
     Each run is trained and then evaluated before the next one starts, so an interrupted
@@ -148,20 +148,19 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] | None = None, 
     (speed only, never the numbers: a resumed reproduction may change it). ``recipe`` is the policy
     recipe of every run that names none (default: :data:`~stereonav.configs.recipes.DEFAULT_RECIPE`).
     ``seeds``: also train and evaluate the :func:`seeded_methods` runs with these training seeds
-    (:func:`with_seeds`); ``report/seeds.md`` gives their mean ± spread.
+    (:func:`with_seeds`); ``report/seeds.md`` gives their mean ± spread. ``overrides``: dotted
+    ``SECTION.FIELD=VALUE`` changes to the preset (:func:`~stereonav.configs.presets.apply_overrides`).
+
+    The stages, each skipped when done: collect (:func:`_collect`), per run train and evaluate
+    (:func:`_train_run`, :func:`_evaluate_run`), the cost table (:func:`_cost`), the report
+    (:func:`_report`).
     """
-    from stereonav.configs.recipes import DEFAULT_RECIPE, apply_recipe, get_recipe
+    from stereonav.configs import get_preset, to_dict
+    from stereonav.configs.presets import apply_overrides
+    from stereonav.configs.recipes import DEFAULT_RECIPE, get_recipe
 
     recipe = get_recipe(recipe or DEFAULT_RECIPE).name
-    from stereonav.configs import get_preset, to_dict
-    from stereonav.evaluation.report import write_report
-    from stereonav.evaluation.runner import evaluate, read_records, resolve_scenes
-    from stereonav.pipeline.agents import make_agent
-    from stereonav.pipeline.collect import CollectConfig, collect
-    from stereonav.sim.scenes import scenes_for_split
-    from stereonav.train.run import train_method
-
-    preset = get_preset(preset_name)
+    preset = apply_overrides(get_preset(preset_name), overrides)
     all_runs = reproduction_runs()
     runs = all_runs if runs is None else runs
     if seeds:
@@ -186,68 +185,96 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] | None = None, 
     stages = (["collect"] if trains else []) + [
         s for r in runs for s in ((f"train:{r.name}",) if r.trained else ()) + (f"eval:{r.name}",)
     ] + ["cost", "report"]
-    total = len(stages)
 
     def step(stage: str) -> bool:
         k = stages.index(stage) + 1
         if stage in state["done"]:
-            _say(f"stage {k}/{total} {stage}: done already")
+            _say(f"stage {k}/{len(stages)} {stage}: done already")
             return False
-        _say(f"stage {k}/{total} {stage} ...")
+        _say(f"stage {k}/{len(stages)} {stage} ...")
         return True
 
-    data = out / "data"
     if trains and step("collect"):
-        cfg = CollectConfig(
-            scenes=tuple(scenes_for_split("seen")), episodes_per_scene=preset.data.episodes_per_scene,
-            camera=preset.data.camera_spec(), max_steps=preset.data.max_steps,
-        )
-        collect(data, cfg, workers=workers, resume=(data / "meta.json").exists(), progress=progress)
+        _collect(out, preset, workers, progress)
         _mark(out, state, "collect")
-
-    scenes = resolve_scenes(["seen", "novel"])
-    n_eval = preset.eval.episodes_per_scene
     for r in runs:
         if r.trained and step(f"train:{r.name}"):
-            run_dir = out / "train" / r.name
-            run_preset = apply_recipe(preset, r.method, r.recipe or recipe)
-            if r.seed is not None:
-                run_preset = run_preset.replace(train={"seed": r.seed})
-            train_method(method=r.method, data=data, out=run_dir, preset=run_preset, modular=r.modular, grid_n=r.grid_n,
-                         resume=(run_dir / "config.json").exists())
+            _train_run(out, r, preset, recipe)
             _mark(out, state, f"train:{r.name}")
         if step(f"eval:{r.name}"):
-            if r.trained:
-                agent = make_agent(r.method, out / "train" / r.name / "model.pt")
-            else:
-                ckpt = out / "train" / r.checkpoint_from / "model.pt" if r.checkpoint_from else None
-                if ckpt is not None and not ckpt.is_file():
-                    from stereonav.errors import StereoNavError
-
-                    raise StereoNavError(f"run {r.name} reads {ckpt}: train the {r.checkpoint_from} run first")
-                agent = make_agent(r.method, ckpt, preset.data.camera_spec(), perception=r.perception)
-            evaluate(lambda agent=agent: agent, r.report_as or r.name, scenes, n_eval, out / "eval" / r.name,
-                     camera=agent.camera, progress=progress,
-                     max_steps=preset.eval.max_steps)
+            _evaluate_run(out, r, preset, progress)
             _mark(out, state, f"eval:{r.name}")
-
-    cost_path = out / "cost.json"
     if skip_cost:
-        _say(f"stage {stages.index('cost') + 1}/{total} cost: skipped (--skip-cost); the report has no cost table")
+        _say(f"stage {stages.index('cost') + 1}/{len(stages)} cost: skipped (--skip-cost); the report has no cost table")
     elif step("cost"):
-        from stereonav.evaluation.cost import run as bench_models
-
-        # cpu: 336×188 only, 3 repeats; every model built as this preset trains it
-        cost = bench_models(quick=preset_name != "paper", method_options=preset.model.method_options)
-        tmp = cost_path.with_name("cost.json.tmp")
-        tmp.write_text(json.dumps(cost, indent=1, default=float) + "\n")
-        tmp.replace(cost_path)
+        _cost(out, preset, preset_name)
         _mark(out, state, "cost")
-
     # The report is cheap: always rewritten from every finished evaluation on disk, including
     # those of other ``--only`` processes sharing this OUT (unfinished ones are left out).
-    _say(f"stage {total}/{total} report ...")
+    _say(f"stage {len(stages)}/{len(stages)} report ...")
     finished = set(_state(out).get("done", [])) | set(state["done"])
+    paths = _report(out, preset, preset_name, runs, all_runs, finished)
+    _mark(out, state, "report")
+    _say(f"report: {paths['report']}")
+    return {k: str(v) for k, v in paths.items() if not isinstance(v, dict)}
+
+
+def _collect(out: Path, preset, workers: int, progress: bool) -> None:
+    """The demonstrations of the seen scenes, into ``out/data`` (resumed where it stopped)."""
+    from stereonav.pipeline.collect import CollectConfig, collect
+    from stereonav.sim.scenes import scenes_for_split
+
+    data = out / "data"
+    cfg = CollectConfig(
+        scenes=tuple(scenes_for_split("seen")), episodes_per_scene=preset.data.episodes_per_scene,
+        camera=preset.data.camera_spec(), max_steps=preset.data.max_steps,
+    )
+    collect(data, cfg, workers=workers, resume=(data / "meta.json").exists(), progress=progress)
+
+
+def _train_run(out: Path, r: Run, preset, recipe: str) -> None:
+    from stereonav.configs.recipes import apply_recipe
+    from stereonav.train.run import train_method
+
+    run_dir = out / "train" / r.name
+    run_preset = apply_recipe(preset, r.method, r.recipe or recipe)
+    if r.seed is not None:
+        run_preset = run_preset.replace(train={"seed": r.seed})
+    train_method(method=r.method, data=out / "data", out=run_dir, preset=run_preset, modular=r.modular,
+                 grid_n=r.grid_n, resume=(run_dir / "config.json").exists())
+
+
+def _evaluate_run(out: Path, r: Run, preset, progress: bool) -> None:
+    """``r`` on the fixed episodes of every seen and novel scene, into ``out/eval/<run>``."""
+    from stereonav.evaluation.runner import evaluate, resolve_scenes
+    from stereonav.pipeline.agents import make_agent
+
+    if r.trained:
+        agent = make_agent(r.method, out / "train" / r.name / "model.pt")
+    else:
+        ckpt = out / "train" / r.checkpoint_from / "model.pt" if r.checkpoint_from else None
+        if ckpt is not None and not ckpt.is_file():
+            from stereonav.errors import StereoNavError
+
+            raise StereoNavError(f"run {r.name} reads {ckpt}: train the {r.checkpoint_from} run first")
+        agent = make_agent(r.method, ckpt, preset.data.camera_spec(), perception=r.perception)
+    evaluate(lambda: agent, r.report_as or r.name, resolve_scenes(["seen", "novel"]), preset.eval.episodes_per_scene,
+             out / "eval" / r.name, camera=agent.camera, progress=progress, max_steps=preset.eval.max_steps)
+
+
+def _cost(out: Path, preset, preset_name: str) -> None:
+    """``out/cost.json``: ``stereonav bench --models`` with every model built as this preset trains it."""
+    from stereonav.evaluation.cost import run as bench_models
+
+    # cpu: 336×188 only, 3 repeats
+    cost = bench_models(quick=preset_name != "paper", method_options=preset.model.method_options)
+    write_text(out / "cost.json", json.dumps(cost, indent=1, default=float) + "\n")
+
+
+def _report(out: Path, preset, preset_name: str, runs, all_runs, finished: set[str]) -> dict:
+    """``out/report`` from every finished evaluation: the main table, the ablations, the seed table."""
+    from stereonav.evaluation.report import write_report
+    from stereonav.evaluation.runner import read_records
 
     def recs(name: str):
         return read_records(out / "eval" / name / "episodes.jsonl") if f"eval:{name}" in finished else []
@@ -263,6 +290,7 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] | None = None, 
         grid_recs = {64: records.get("gt-grid", []), 16: recs("gt-grid-16"), 4: recs("gt-grid-4")}
         grid_cost = grid_size_cost(preset.data.camera_spec(), sizes=tuple(grid_recs))
         ablations["grid_size"] = {n: {"records": rs, **grid_cost[n]} for n, rs in grid_recs.items()}
+    cost_path = out / "cost.json"
     cost = json.loads(cost_path.read_text()) if cost_path.exists() else None
     paths = write_report(records, out / "report", cost_table=_cost_table(cost), ablations=ablations,
                          title=f"stereonav reproduction, preset {preset_name}")
@@ -270,9 +298,7 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] | None = None, 
     seeds_path = write_seed_table(seed_table(out, seeded, preset.train.seed, finished), out / "report")
     if seeds_path is not None:
         paths["seeds"] = seeds_path
-    _mark(out, state, "report")
-    _say(f"report: {paths['report']}")
-    return {k: str(v) for k, v in paths.items() if not isinstance(v, dict)}
+    return paths
 
 
 def _seeds_on_disk(out: Path) -> list[int]:

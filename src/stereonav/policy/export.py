@@ -103,7 +103,7 @@ def export_onnx(model: nn.Module, method: str, out: str | Path, parity_batches=N
     ``parity_batches``: observations (dicts of batch-1 tensors), or a function that makes them, on
     which the exported graphs must give the torch runtime's actions; the worst differences go into
     ``export.json``. A function is called after tracing: tracing after MuJoCo's EGL rendering in
-    the same process crashes (measured here, torch 2.14), so frames are rendered second. The
+    the same process crashes (torch 2.14; docs/models.md), so frames are rendered second. The
     directory is written whole or not at all (built beside it, then renamed).
     """
     _require_onnx()

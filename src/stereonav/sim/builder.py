@@ -63,6 +63,23 @@ def build_spec(scene: SceneSpec, camera: CameraSpec = CameraSpec(), robot: Robot
     spec = mujoco.MjSpec()
     spec.modelname = scene.name.replace(":", "_")
     spec.option.gravity = [0.0, 0.0, 0.0]
+    _set_visual(spec, camera)
+    _add_materials(spec, scene)
+    known = {m.name for m in scene.materials}
+
+    def check(material: str, what: str) -> str:
+        if material and material not in known:
+            raise ValueError(f"scene {scene.name!r}: {what} uses material {material!r}, which is not in scene.materials ({sorted(known)})")
+        return material
+
+    _add_shell(spec, scene, check, known)
+    _add_items(spec, scene, check)
+    _add_lights(spec, scene)
+    _add_robot(spec, camera, robot)
+    return spec
+
+
+def _set_visual(spec: mujoco.MjSpec, camera: CameraSpec) -> None:
     spec.stat.extent = 1.0  # so that znear/zfar below are metres
     spec.stat.center = [0.0, 0.0, 1.0]
     spec.visual.map.znear = camera.znear
@@ -74,14 +91,9 @@ def build_spec(scene: SceneSpec, camera: CameraSpec = CameraSpec(), robot: Robot
     spec.visual.headlight.diffuse = [0.3, 0.3, 0.3]
     spec.visual.headlight.specular = [0.05, 0.05, 0.05]
 
-    _add_materials(spec, scene)
-    known = {m.name for m in scene.materials}
 
-    def check(material: str, what: str) -> str:
-        if material and material not in known:
-            raise ValueError(f"scene {scene.name!r}: {what} uses material {material!r}, which is not in scene.materials ({sorted(known)})")
-        return material
-
+def _add_shell(spec: mujoco.MjSpec, scene: SceneSpec, check, known: set[str]) -> None:
+    """Floors (one plane per room) and the ceiling: drawn, never collided with."""
     world = spec.worldbody
     x0, x1, y0, y1 = scene.bounds
 
@@ -103,6 +115,10 @@ def build_spec(scene: SceneSpec, camera: CameraSpec = CameraSpec(), robot: Robot
     else:  # hand-made scenes may leave the ceiling plain
         ceiling.rgba = [0.92, 0.92, 0.9, 1.0]
 
+
+def _add_items(spec: mujoco.MjSpec, scene: SceneSpec, check) -> None:
+    """Walls and furniture: boxes, cylinders and meshes, solid or collision proxies or detail."""
+    world = spec.worldbody
     meshes_added: set[str] = set()
     for i, it in enumerate(scene.items):
         g = world.add_geom(name=f"{it.label}_{i}")
@@ -139,17 +155,16 @@ def build_spec(scene: SceneSpec, camera: CameraSpec = CameraSpec(), robot: Robot
         else:
             raise ValueError(f"scene item {it.label!r} has unknown kind {it.kind!r} (expected box, cylinder or mesh)")
 
+
+def _add_lights(spec: mujoco.MjSpec, scene: SceneSpec) -> None:
     for k, (lx, ly, lz) in enumerate(scene.lights):
-        light = world.add_light(name=f"light_{k}", pos=[lx, ly, lz], dir=[0.0, 0.0, -1.0])
+        light = spec.worldbody.add_light(name=f"light_{k}", pos=[lx, ly, lz], dir=[0.0, 0.0, -1.0])
         light.type = mujoco.mjtLightType.mjLIGHT_POINT
         light.castshadow = False
         light.diffuse = [0.75, 0.74, 0.7]
         light.ambient = [0.08, 0.08, 0.08]
         light.specular = [0.15, 0.15, 0.15]
         light.attenuation = [0.7, 0.1, 0.03]
-
-    _add_robot(spec, camera, robot)
-    return spec
 
 
 def _add_materials(spec: mujoco.MjSpec, scene: SceneSpec) -> None:
