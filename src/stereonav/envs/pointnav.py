@@ -89,18 +89,19 @@ class PointNavEnv(gym.Env):
             ),
         }
         if rgb:
-            obs = {K.LEFT: spaces.Box(0, 255, (h, w, 3), np.uint8), K.RIGHT: spaces.Box(0, 255, (h, w, 3), np.uint8), **obs}
+            obs = {K.LEFT: spaces.Box(0, 255, (h, w, 3), np.uint8), K.RIGHT: spaces.Box(0, 255, (h, w, 3), np.uint8),  # type: ignore[arg-type]
+                   **obs}
         if with_depth:
             obs[K.DEPTH] = spaces.Box(0.0, np.inf, (h, w), np.float32)
         if with_voxels:
-            obs[K.VOXELS] = spaces.Box(0, 1, (grid_n,) * 3, np.uint8)
-        self.observation_space = spaces.Dict(obs)
+            obs[K.VOXELS] = spaces.Box(0, 1, (grid_n,) * 3, np.uint8)  # type: ignore[arg-type]
+        self.observation_space = spaces.Dict(obs)  # type: ignore[arg-type]
         self.action_space = spaces.Box(self.robot.action_low, self.robot.action_high, dtype=np.float32)
 
         self.episode: Episode | None = None
         self._pose = np.zeros(3)
         self._last_frame: dict[str, np.ndarray] | None = None
-        self._distance_field = None
+        self._distance_field: np.ndarray | None = None
         self._map = None
 
     # -- world access -------------------------------------------------------------------------
@@ -192,17 +193,22 @@ class PointNavEnv(gym.Env):
             self._world = None
 
     # -- internals ----------------------------------------------------------------------------
+    def _current(self) -> Episode:
+        if self.episode is None:
+            raise RuntimeError("call reset() before step()")
+        return self.episode
+
     def _distance(self) -> float:
-        g = self.episode.goal
+        g = self._current().goal
         return math.hypot(g[0] - self._pose[0], g[1] - self._pose[1])
 
     def _geodesic_to_goal(self) -> float:
         if self._steps == 0:
-            return float(self.episode.geodesic_distance)  # known; keeps reset() cheap
+            return float(self._current().geodesic_distance)  # known; keeps reset() cheap
         if self._distance_field is None:
             from stereonav.navigation.geodesic import distance_field
 
-            self._distance_field = distance_field(self.occupancy_map, self.episode.goal, self.robot.radius)
+            self._distance_field = distance_field(self.occupancy_map, self._current().goal, self.robot.radius)
         occ = self.occupancy_map
         r, c = occ.world_to_cell(self._pose[:2])
         if not occ.in_bounds(np.array([r, c])):
@@ -215,7 +221,7 @@ class PointNavEnv(gym.Env):
         else:  # the same depth without drawing the colour images (World.render_depth)
             frame = {K.DEPTH: self.world.render_depth()}
         self._last_frame = frame
-        obs = {K.GOAL: goal_in_robot_frame(self._pose, self.episode.goal)}
+        obs = {K.GOAL: goal_in_robot_frame(self._pose, self._current().goal)}
         if self.rgb:
             obs = {K.LEFT: frame[K.LEFT], K.RIGHT: frame[K.RIGHT], **obs}
         if self.with_depth:
@@ -229,9 +235,9 @@ class PointNavEnv(gym.Env):
         d = self._distance()
         return {
             "scene": self.scene_spec.name,
-            "episode_id": self.episode.episode_id,
+            "episode_id": self._current().episode_id,
             "pose": self._pose.copy(),
-            "goal_xy": np.asarray(self.episode.goal, dtype=np.float64),
+            "goal_xy": np.asarray(self._current().goal, dtype=np.float64),
             "distance_to_goal": d,
             "geodesic_distance_to_goal": self._geodesic_to_goal(),
             "success": bool(d <= self.success_radius),

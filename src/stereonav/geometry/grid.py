@@ -129,7 +129,8 @@ def obstacle_columns(voxels: np.ndarray, grid: GridSpec, top: float) -> np.ndarr
     n_low = int(math.ceil(top / grid.voxel_size - 1e-9))  # layers with a bottom face below top
     if n_low < 1:
         raise ValueError(f"robot top {top} m is below the first voxel layer")
-    return np.asarray(vox[:, :n_low, :] > 0).any(axis=1)
+    cols: np.ndarray = np.any(vox[:, :n_low, :] > 0, axis=1)
+    return cols
 
 
 def column_ranges(grid: GridSpec) -> np.ndarray:

@@ -29,7 +29,7 @@ class OccupancyMap:
 
     @property
     def shape(self) -> tuple[int, int]:
-        return self.grid.shape  # type: ignore[return-value]
+        return self.grid.shape
 
     @property
     def extent(self) -> tuple[float, float, float, float]:

@@ -164,7 +164,7 @@ class EvidenceMap:
 
     @property
     def shape(self) -> tuple[int, int]:
-        return self.hits.shape  # type: ignore[return-value]
+        return self.hits.shape
 
     def _cells(self, xy: np.ndarray) -> np.ndarray:
         """Unique flat indices of the in-map cells under the map points (N, 2)."""
