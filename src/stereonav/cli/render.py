@@ -17,7 +17,7 @@ from pathlib import Path
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scene", help="scene name (see `stereonav scenes`) or procedural:STYLE:SEED")
     parser.add_argument("--out", required=True, type=Path, help="output directory (created)")
-    parser.add_argument("--resolution", nargs=2, type=int, metavar=("W", "H"), default=(336, 188), help="image size")
+    parser.add_argument("--resolution", nargs=2, type=int, metavar=("W", "H"), default=None, help="image size (default: the camera's, 336 188)")
     parser.add_argument("--pose", nargs=3, type=float, metavar=("X", "Y", "YAW"), default=None,
                         help="robot pose in the world frame (m, m, rad); default: a free spot looking into the largest room")
     parser.add_argument("--light-seed", type=int, default=None, help="randomise the lights with this seed")
@@ -28,11 +28,11 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from stereonav.errors import StereoNavError
-    from stereonav.geometry.camera import CameraSpec
+    from stereonav.geometry.camera import DEFAULT_RESOLUTION, CameraSpec
     from stereonav.geometry.grid import GridSpec, voxelize_depth
     from stereonav.sim.world import World, default_view_pose
 
-    width, height = args.resolution
+    width, height = args.resolution or DEFAULT_RESOLUTION
     try:
         camera = CameraSpec(width=width, height=height)
     except ValueError as exc:

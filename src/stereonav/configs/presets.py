@@ -13,6 +13,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from stereonav.geometry.camera import DEFAULT_RESOLUTION
+
 PRESET_NAMES = ("smoke", "cpu", "paper")
 
 
@@ -20,7 +22,7 @@ PRESET_NAMES = ("smoke", "cpu", "paper")
 class DataConfig:
     """What to collect: the demonstration dataset of the seen scenes."""
 
-    resolution: tuple[int, int] = (336, 188)
+    resolution: tuple[int, int] = DEFAULT_RESOLUTION
     """Image size ``(width, height)`` rendered and trained on (672×376 native, 336×188 on CPU)."""
     episodes_per_scene: int = 10
     """Expert demonstrations collected in each seen scene (the paper: 100)."""

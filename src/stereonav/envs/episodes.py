@@ -21,12 +21,12 @@ import numpy as np
 from stereonav.atomic import write_json
 from stereonav.envs.episode import Episode
 from stereonav.errors import StereoNavError
+from stereonav.geometry.robot import ROBOT_RADIUS
 
 EPISODES_VERSION = "v1"
 MIN_GEODESIC = 2.0
 MAX_GEODESIC = 10.0
 EASY_RATIO = 1.1
-ROBOT_RADIUS = 0.18
 START_CLEARANCE = 0.12  # extra free space around start and goal, metres
 
 

@@ -15,14 +15,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+DEFAULT_RESOLUTION: tuple[int, int] = (336, 188)
+"""Width, height in pixels of the default camera: half the ZED's native 672×376 (the CPU budget)."""
+
 
 @dataclass(frozen=True)
 class CameraSpec:
     """A rectified stereo pair with square pixels and the principal point at the image centre."""
 
-    width: int = 336
+    width: int = DEFAULT_RESOLUTION[0]
     """Image width in pixels."""
-    height: int = 188
+    height: int = DEFAULT_RESOLUTION[1]
     """Image height in pixels."""
     hfov_deg: float = 90.0
     """Horizontal field of view, degrees."""

@@ -6,12 +6,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+ROBOT_RADIUS = 0.18
+"""Metres: the radius of the robot's circular footprint (docs/conventions.md)."""
+
 
 @dataclass(frozen=True)
 class RobotSpec:
     """A differential-drive robot with a cylindrical footprint."""
 
-    radius: float = 0.18
+    radius: float = ROBOT_RADIUS
     """Footprint radius, metres."""
     height: float = 0.45
     """Body height, metres (the camera sits above it on a mast)."""

@@ -37,10 +37,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from stereonav.errors import StereoNavError
+from stereonav.geometry.robot import ROBOT_RADIUS
 from stereonav.navigation.occupancy import OccupancyMap
 
 SQRT2 = math.sqrt(2.0)
-DEFAULT_ROBOT_RADIUS = 0.18
+DEFAULT_ROBOT_RADIUS = ROBOT_RADIUS
 """Metres; the same as ``RobotSpec.radius`` (kept as a literal so this module stays import-light)."""
 
 

@@ -36,7 +36,7 @@ from stereonav import constants as K
 from stereonav.datasets import schema as S
 from stereonav.errors import ConfigError, DatasetError, StereoNavError
 from stereonav.expert.agent import collection_expert_config
-from stereonav.geometry.camera import CameraSpec
+from stereonav.geometry.camera import DEFAULT_RESOLUTION, CameraSpec
 
 DEMO_STREAM = "demo"
 """Seed stream of demonstration episodes (evaluation episodes use ``"eval"``)."""
@@ -60,7 +60,7 @@ class CollectConfig:
 
     scenes: tuple[str, ...]
     episodes_per_scene: int
-    resolution: tuple[int, int] = (336, 188)
+    resolution: tuple[int, int] = DEFAULT_RESOLUTION
     camera: CameraSpec | None = None
     """The stereo camera (field of view, baseline, mount height, ...); None = ``CameraSpec()`` at
     ``resolution``. Given, it sets ``resolution``; the dataset's meta.json records it whole."""

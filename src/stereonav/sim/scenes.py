@@ -31,6 +31,7 @@ import numpy as np
 
 from stereonav.constants import SPLITS  # noqa: F401 — the scene splits, one definition
 from stereonav.errors import UnknownSceneError
+from stereonav.geometry.robot import ROBOT_RADIUS
 from stereonav.sim import assets
 from stereonav.sim.raster import Footprint, free_components, inflate, rasterize
 
@@ -76,7 +77,7 @@ EXTERIOR_WALL = 0.15  # thickness, metres
 INTERIOR_WALL = 0.1
 DOOR_HEIGHT = 2.1
 MIN_ROOM_SIDE = 2.3
-ROBOT_CLEARANCE = 0.18 + 0.05  # robot radius + margin: free space must stay connected at this inflation
+ROBOT_CLEARANCE = ROBOT_RADIUS + 0.05  # robot radius + margin: free space must stay connected at this inflation
 MAP_RESOLUTION = 0.05
 DOOR_KEEPOUT = 0.9  # metres in front of a doorway (both sides) kept clear of furniture
 
