@@ -170,5 +170,5 @@ def load_expert_waypoints(root: Path, episodes, meta: dict, progress: bool = Fal
     if added:
         cache_path.parent.mkdir(parents=True, exist_ok=True)
         with atomic_write(cache_path, "wb") as fh:
-            np.savez(fh, **cache)
+            np.savez(fh, **cache)  # type: ignore[arg-type]  # numpy's stub types **kwds as its allow_pickle: bool
     return out

@@ -240,7 +240,7 @@ class HandleCache:
         return {"max_open": self.max_open}
 
     def __setstate__(self, state) -> None:
-        self.__init__(state["max_open"])
+        HandleCache.__init__(self, state["max_open"])
 
 
 class DatasetReader:

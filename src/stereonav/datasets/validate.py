@@ -276,8 +276,8 @@ def dataset_info(root: Path) -> dict:
             bad.append({"file": str(path.relative_to(root)), "error": str(exc)})
     infos.sort(key=lambda e: (e.scene, e.index))
     wanted = requested_keys(meta)
-    per_scene: dict[str, dict[str, int]] = defaultdict(lambda: Counter())  # type: ignore[arg-type]
-    per_split: dict[str, dict[str, int]] = {K.TRAIN: Counter(), K.VAL: Counter()}  # type: ignore[dict-item]
+    per_scene: dict[str, dict[str, int]] = defaultdict(lambda: Counter())
+    per_split: dict[str, dict[str, int]] = {K.TRAIN: Counter(), K.VAL: Counter()}
     for e in infos:
         per_scene[e.scene]["episodes"] += 1
         per_scene[e.scene]["frames"] += e.num_frames

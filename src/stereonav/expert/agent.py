@@ -268,12 +268,17 @@ class ExpertAgent:
         goal = self._snap(self.goal, radius + margin)
         if start is None or goal is None:
             return None
-        path = plan_path(self.occ, start, goal, robot_radius=radius, margin=margin)
+        path = plan_path(self._map(), start, goal, robot_radius=radius, margin=margin)
         if path is None:
             return None
         if np.linalg.norm(start - xy) > 1e-9:
             path = np.concatenate([xy[None], path])
         return path
+
+    def _map(self) -> OccupancyMap:
+        if self.occ is None:
+            raise RuntimeError("ExpertAgent used before reset()")
+        return self.occ
 
     def _replan(self, xy: np.ndarray) -> None:
         self.replans += 1
@@ -284,7 +289,7 @@ class ExpertAgent:
 
         None when no free cell lies within ``snap_distance``.
         """
-        inflated = inflate(self.occ, radius)
+        inflated = inflate(self._map(), radius)
         if inflated.is_free(xy):
             return np.asarray(xy, dtype=np.float64)
         res = inflated.resolution
@@ -348,7 +353,7 @@ class ExpertAgent:
             return self.path[-1] if len(self.path) else None
         cfg = self.config
         ahead = self._point_at(self._progress + cfg.lookahead)
-        maps = (inflate(self.occ, cfg.robot.radius + extra) for extra in dict.fromkeys((cfg.los_margin, 0.0)))
+        maps = (inflate(self._map(), cfg.robot.radius + extra) for extra in dict.fromkeys((cfg.los_margin, 0.0)))
         visible = farthest_visible(maps, xy, self._point_at, self._progress + cfg.lookahead,
                                    self._progress + cfg.min_lookahead)
         if visible is not None:
@@ -373,9 +378,9 @@ class ExpertAgent:
         n = max(2, int(math.ceil(v * robot.control_period / 0.025)))
         for t in np.linspace(1.0 / n, 1.0, n):
             p = integrate_unicycle(pose, v, w, robot.control_period * t)
-            if footprint_collides(self.occ, p[:2], radius):
+            if footprint_collides(self._map(), p[:2], radius):
                 return False
-        return not footprint_collides(self.occ, nxt[:2], radius)
+        return not footprint_collides(self._map(), nxt[:2], radius)
 
 
 def make_eval_agent(checkpoint=None, camera=None, perception: str | None = None,

@@ -117,5 +117,5 @@ def make_path_guide(perception: Callable[[dict], np.ndarray] | None, source: str
 
     ``perception`` None: the caller passes each step's voxels to :meth:`PathGuide.waypoint`.
     ``odometry_noise``: ``PlannerConfig.odometry_noise`` (None: exact odometry)."""
-    extra = {} if odometry_noise is None else {"odometry_noise": tuple(odometry_noise)}
+    extra: dict[str, Any] = {} if odometry_noise is None else {"odometry_noise": tuple(odometry_noise)}
     return PathGuide(perception, camera, grid, PlannerConfig(**PERCEPTION_DEFAULTS[source], **extra))

@@ -197,7 +197,7 @@ class PlannerAgent:
 
     privileged = False  # never given the scene's map; reads only info["pose"] as wheel odometry
 
-    def __init__(self, perception: Callable[[dict], np.ndarray], camera: CameraSpec | None = None,
+    def __init__(self, perception: Callable[[dict], np.ndarray] | None, camera: CameraSpec | None = None,
                  grid: GridSpec | None = None, config: PlannerConfig | None = None) -> None:
         from stereonav.geometry.robot import robot_top
 
@@ -235,6 +235,8 @@ class PlannerAgent:
         pose = self.odometry.update(info["pose"])
         if not cfg.memory:
             self.map = P.EvidenceMap(cfg.map_size, cfg.map_resolution)
+        if self.perception is None:  # a PathGuide's: the caller brings each step's voxels
+            raise ValueError("this planner has no perception of its own to drive with")
         self.observe(pose, self.perception(observation))
         goal = P.goal_to_map(pose, observation[GOAL])
         self.steps += 1

@@ -15,10 +15,15 @@ against the original module in ``tests/test_models_fast.py``:
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import torch
 import torch.nn.functional as F
 from torch import nn
 from torch.nn.utils.fusion import fuse_conv_bn_eval
+
+if TYPE_CHECKING:
+    from stereonav.perception.stereovoxelnet.modeling import SparseCostVolume
 
 _CONVS = (nn.Conv2d, nn.Conv3d, nn.ConvTranspose3d, nn.ConvTranspose2d)
 _BNS = (nn.BatchNorm2d, nn.BatchNorm3d)
@@ -57,6 +62,7 @@ class SubPixelConvTranspose3d(nn.Module):
             or convt.output_padding != (0, 0, 0)
             or convt.groups != 1
             or convt.dilation != (1, 1, 1)
+            or isinstance(convt.padding, str)
             or len(set(convt.padding)) != 1
         ):
             raise ValueError(f"unsupported ConvTranspose3d for the sub-pixel rewrite: {convt}")
@@ -126,6 +132,7 @@ class GroupedCostReduction(nn.Module):
             c2 = nn.Conv2d(groups * kd * cin, groups * cout, 3, 1, 1, groups=groups, bias=True)
             c2.weight.data.copy_(w2.repeat(groups, 1, 1, 1))
             bias = conv.bias.detach() if conv.bias is not None else torch.zeros(cout)
+            assert c2.bias is not None  # bias=True
             c2.bias.data.copy_(bias.repeat(groups))
             self.convs.append(c2)
             groups_in, cin = groups, cout
@@ -144,7 +151,7 @@ class GroupedCostReduction(nn.Module):
 class FastSparseCostVolume(nn.Module):
     """Drop-in for :class:`SparseCostVolume` in eval mode: the 4-D grouped-conv formulation."""
 
-    def __init__(self, cost_volume: nn.Module):
+    def __init__(self, cost_volume: SparseCostVolume):
         super().__init__()
         self.levels = list(cost_volume._levels)
         self.reduce = GroupedCostReduction(cost_volume.reduce3d, cost_volume.to_cost)

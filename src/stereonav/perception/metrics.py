@@ -73,7 +73,7 @@ class Confusion:
         return self.fp / (self.fp + self.tn) if self.fp + self.tn else math.nan
 
     def to_dict(self) -> dict:
-        out = {"tp": self.tp, "fp": self.fp, "fn": self.fn, "tn": self.tn}
+        out: dict[str, int | float | None] = {"tp": self.tp, "fp": self.fp, "fn": self.fn, "tn": self.tn}
         for name in ("precision", "recall", "iou", "false_obstacle_rate"):
             value = getattr(self, name)
             out[name] = None if math.isnan(value) else round(value, 4)

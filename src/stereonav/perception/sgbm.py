@@ -57,7 +57,7 @@ def _matcher(params: SGBMParams):
 
     b = params.block_size
     mode = {"sgbm": cv2.STEREO_SGBM_MODE_SGBM, "sgbm_3way": cv2.STEREO_SGBM_MODE_SGBM_3WAY, "hh": cv2.STEREO_SGBM_MODE_HH}
-    return cv2.StereoSGBM_create(
+    return cv2.StereoSGBM_create(  # type: ignore[attr-defined]  # OpenCV's stubs list only StereoSGBM.create
         minDisparity=params.min_disparity,
         numDisparities=params.num_disparities,
         blockSize=b,

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import Any, ClassVar, cast
 
 from stereonav.geometry.camera import CameraSpec
 from stereonav.geometry.fusion import MEMORIES
@@ -63,7 +63,7 @@ class PolicyConfig:
             self.camera = CameraSpec.from_dict(self.camera)
         if isinstance(self.grid, dict):
             self.grid = GridSpec.from_dict(self.grid)
-        self.hidden = tuple(int(h) for h in self.hidden)
+        self.hidden = cast(tuple[int, int, int], tuple(int(h) for h in self.hidden))
         if self.grid.n % self.policy_grid:
             raise ValueError(f"policy_grid {self.policy_grid} must divide the grid size {self.grid.n}")
         from stereonav.policy.action_head import HEADS

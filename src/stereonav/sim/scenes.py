@@ -377,7 +377,8 @@ class _Generator:
         for rect, label in zip(rects, labels):
             tex = self.choice(floors)
             mat = self.material(f"floor_{tex}", tex, cube=False, texrepeat=(0.5, 0.5), texuniform=True, specular=0.3)
-            self.rooms.append(Room(label, tuple(_r(v) for v in rect), mat))
+            x0, x1, y0, y1 = rect
+            self.rooms.append(Room(label, (_r(x0), _r(x1), _r(y0), _r(y1)), mat))
 
         self._wall_items(inner)
         self._base = rasterize(self._footprints(), self.bounds, MAP_RESOLUTION)[0]
@@ -404,7 +405,8 @@ class _Generator:
 
     def _tint(self, lo: float, hi: float) -> tuple[float, float, float, float]:
         base = self.uniform(lo, hi)
-        return tuple(_r(min(1.0, base * self.uniform(0.92, 1.08))) for _ in range(3)) + (1.0,)  # type: ignore[return-value]
+        r, g, b = (_r(min(1.0, base * self.uniform(0.92, 1.08))) for _ in range(3))
+        return (r, g, b, 1.0)
 
     def _bsp(self, inner, n: int, hall_first: bool) -> list[tuple[float, float, float, float]]:
         """Cut ``inner`` into ``n`` rooms; each cut is a wall (recorded in ``self.walls``)."""
@@ -556,7 +558,9 @@ class _Generator:
             pos, size = (mid, wall.c, zc), (half, t, hz)
         else:
             pos, size = (wall.c, mid, zc), (t, half, hz)
-        self.items.append(Item(label, "box", tuple(_r(v) for v in pos), tuple(_r(v) for v in size), 0.0, "wall"))  # type: ignore[arg-type]
+        px, py, pz = pos
+        sx, sy, sz = size
+        self.items.append(Item(label, "box", (_r(px), _r(py), _r(pz)), (_r(sx), _r(sy), _r(sz)), 0.0, "wall"))
 
     def _footprints(self, items=None) -> list[Footprint]:
         spec = SceneSpec("tmp", "tmp", self.style, 0, self.bounds, 0, items=tuple(self.items if items is None else items))

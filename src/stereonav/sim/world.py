@@ -108,15 +108,20 @@ class World:
             raise StereoNavError("no scene loaded: call World.load(name) first")
         return self._scene
 
+    def _compiled(self) -> BuiltScene:
+        self._loaded()
+        assert self._built is not None  # load() sets it together with the scene
+        return self._built
+
     @property
     def model(self) -> mujoco.MjModel:
-        self._loaded()
-        return self._built.model  # type: ignore[union-attr]
+        return self._compiled().model
 
     @property
     def data(self) -> mujoco.MjData:
         self._loaded()
-        return self._data  # type: ignore[return-value]
+        assert self._data is not None  # load() sets it together with the scene
+        return self._data
 
     # -- pose and collisions --------------------------------------------------------------------------
     @property
@@ -133,7 +138,7 @@ class World:
         if self._synced_pose is not None and np.array_equal(pose, self._synced_pose):
             return
         m, d = self.model, self.data
-        d.qpos[self._built.robot_qpos] = pose  # type: ignore[union-attr]
+        d.qpos[self._compiled().robot_qpos] = pose
         mujoco.mj_kinematics(m, d)
         mujoco.mj_camlight(m, d)
         self._synced_pose = pose.copy()
@@ -146,7 +151,7 @@ class World:
         p = _as_pose(pose)
         m, d = self.model, self.data
         if self._synced_pose is None or not np.array_equal(p, self._synced_pose):
-            d.qpos[self._built.robot_qpos] = p  # type: ignore[union-attr]
+            d.qpos[self._compiled().robot_qpos] = p
             mujoco.mj_kinematics(m, d)
             self._synced_pose = None  # cameras not updated: resync before rendering
         mujoco.mj_collision(m, d)
@@ -202,11 +207,14 @@ class World:
         return OccupancyMap(om.grid.copy(), om.origin, om.resolution)
 
     # -- rendering --------------------------------------------------------------------------------------
-    def _ensure_render(self) -> None:
+    def _ensure_render(self) -> tuple[mujoco.MjvScene, mujoco.MjrContext]:
+        """The scene and render context of the loaded model, created on first use."""
         if self._render_ctx is None:
             gl.gl_context()
             self._render_ctx = _RenderContext(self.model)
             self._scn = mujoco.MjvScene(self.model, maxgeom=max(1000, 2 * self.model.ngeom))
+        assert self._scn is not None  # created together with the render context
+        return self._scn, self._render_ctx.ctx
 
     def render(self, depth: bool = True) -> dict:
         """Stereo RGB and the left camera's metric depth at the current pose.
@@ -214,11 +222,11 @@ class World:
         Returns ``{"left": (H, W, 3) uint8, "right": (H, W, 3) uint8, "depth": (H, W) float32}``
         (``depth`` only when asked), depth in metres along the left camera's optical axis.
         """
-        self._ensure_render()
+        scn, ctx = self._ensure_render()
         self._sync(self._pose)
-        m, d, scn, ctx = self.model, self.data, self._scn, self._render_ctx.ctx  # type: ignore[union-attr]
+        m, d = self.model, self.data
         w, h = self.camera.width, self.camera.height
-        left_id, right_id = self._built.camera_ids  # type: ignore[union-attr]
+        left_id, right_id = self._compiled().camera_ids
         # several Worlds share the process's GL context: bind this one's offscreen buffer
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, ctx)
         self._cam.fixedcamid = left_id
@@ -243,12 +251,12 @@ class World:
         in segmentation mode (flat colours: no lighting, textures, shadows or reflections), which
         leaves the z-buffer unchanged and costs several times less on a software renderer.
         """
-        self._ensure_render()
+        scn, ctx = self._ensure_render()
         self._sync(self._pose)
-        m, d, scn, ctx = self.model, self.data, self._scn, self._render_ctx.ctx  # type: ignore[union-attr]
+        m, d = self.model, self.data
         w, h = self.camera.width, self.camera.height
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, ctx)
-        self._cam.fixedcamid = self._built.camera_ids[0]  # type: ignore[union-attr]
+        self._cam.fixedcamid = self._compiled().camera_ids[0]
         mujoco.mjv_updateScene(m, d, self._opt, self._pert, self._cam, mujoco.mjtCatBit.mjCAT_ALL, scn)
         flags = (mujoco.mjtRndFlag.mjRND_SEGMENT, mujoco.mjtRndFlag.mjRND_SHADOW,
                  mujoco.mjtRndFlag.mjRND_REFLECTION, mujoco.mjtRndFlag.mjRND_SKYBOX)
@@ -274,7 +282,8 @@ class World:
         own lights. Changes model fields only: no recompile, depth is unaffected.
         """
         m = self.model
-        base_diffuse, base_ambient, base_specular, base_head = self._light_base  # type: ignore[misc]
+        assert self._light_base is not None  # load() records it with the scene
+        base_diffuse, base_ambient, base_specular, base_head = self._light_base
         if seed is None:
             m.light_diffuse[:], m.light_ambient[:], m.light_specular[:] = base_diffuse, base_ambient, base_specular
             m.vis.headlight.diffuse[:] = base_head

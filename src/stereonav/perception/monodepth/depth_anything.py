@@ -9,6 +9,8 @@ the backbone frozen by default) map it to metric inverse depth. Metric models
 
 from __future__ import annotations
 
+from typing import Any
+
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -33,7 +35,7 @@ class DepthAnythingAdapter(nn.Module):
                  input_width: int = 518, freeze_backbone: bool = True):
         super().__init__()
         self.model = model
-        cfg = model.config
+        cfg: Any = model.config  # a transformers PretrainedConfig
         self.patch = int(cfg.patch_size if isinstance(cfg.patch_size, int) else cfg.patch_size[0])
         self.metric = getattr(cfg, "depth_estimation_type", "relative") == "metric"
         self.min_depth, self.max_depth = float(min_depth), float(max_depth)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import cast
 
 from stereonav.geometry.camera import CameraSpec
 
@@ -21,7 +22,7 @@ class MSNet3DConfig:
     def __post_init__(self) -> None:
         if isinstance(self.camera, dict):
             self.camera = CameraSpec.from_dict(self.camera)
-        self.loss_weights = tuple(float(w) for w in self.loss_weights)
+        self.loss_weights = cast(tuple[float, float, float, float], tuple(float(w) for w in self.loss_weights))
         if self.max_disparity is not None and self.max_disparity % 16:
             raise ValueError(f"max_disparity must be a multiple of 16 (the hourglasses halve D/4 twice), got {self.max_disparity}")
 

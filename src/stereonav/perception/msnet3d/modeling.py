@@ -14,6 +14,8 @@ scale) and the output is cropped back. Training returns the four supervised outp
 
 from __future__ import annotations
 
+from typing import cast
+
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -119,9 +121,10 @@ class MSNet3D(nn.Module):
         return crop(self._regress(self.classifiers[3](outs[-1]), (hp, wp)))
 
 
-def disparity_loss(preds: list[torch.Tensor], target: torch.Tensor, max_disparity: int, weights) -> torch.Tensor:
+def disparity_loss(preds: list[torch.Tensor], target: torch.Tensor, max_disparity: float, weights) -> torch.Tensor:
     """Σ w_i · smooth-L1(pred_i, gt) over pixels with 0 < gt < max_disparity (MobileStereoNet's loss)."""
     mask = torch.isfinite(target) & (target > 0) & (target < max_disparity)
+    # sum() starts from 0: a Tensor as long as preds is not empty
     if not bool(mask.any()):
-        return sum(p.sum() * 0.0 for p in preds)
-    return sum(w * F.smooth_l1_loss(p[mask], target[mask]) for w, p in zip(weights, preds))
+        return cast(torch.Tensor, sum(p.sum() * 0.0 for p in preds))
+    return cast(torch.Tensor, sum(w * F.smooth_l1_loss(p[mask], target[mask]) for w, p in zip(weights, preds)))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
@@ -60,10 +61,11 @@ class StereoVoxelNetConfig:
             self.camera = CameraSpec.from_dict(self.camera)
         if isinstance(self.grid, dict):
             self.grid = GridSpec.from_dict(self.grid)
-        self.encoder_pool = tuple(int(v) for v in self.encoder_pool)
-        self.extractor_blocks = tuple(int(v) for v in self.extractor_blocks)
-        if len(self.extractor_blocks) != 4 or min(self.extractor_blocks) < 1:
-            raise ValueError(f"extractor_blocks needs 4 positive block counts, got {self.extractor_blocks}")
+        self.encoder_pool = cast(tuple[int, int], tuple(int(v) for v in self.encoder_pool))
+        blocks = tuple(int(v) for v in self.extractor_blocks)
+        if len(blocks) != 4 or min(blocks) < 1:
+            raise ValueError(f"extractor_blocks needs 4 positive block counts, got {blocks}")
+        self.extractor_blocks = blocks
         if self.fc_hidden < 1:
             raise ValueError(f"fc_hidden must be positive, got {self.fc_hidden}")
         if self.input_scale not in (1, 2, 4):

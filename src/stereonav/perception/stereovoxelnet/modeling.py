@@ -45,6 +45,8 @@ def interleave(left: torch.Tensor, right: torch.Tensor) -> torch.Tensor:
 class SparseCostVolume(nn.Module):
     """Interleaved left/right features at a few disparities, reduced by Conv3d to one map per level."""
 
+    levels: torch.Tensor
+
     def __init__(self, levels: list[int], channels: int = PRECONV_CHANNELS):
         super().__init__()
         if 2 * channels != 64:
@@ -164,7 +166,7 @@ class VoxelDecoder(nn.Module):
             if size in self.output_sizes:
                 self.heads[str(size)] = _head(cout)
         if output_grid == 64:  # 32³ → 64³: one transposed conv straight to a sigmoid
-            self.final = nn.Sequential(nn.ConvTranspose3d(8, 1, 6, 2, 2), nn.Sigmoid())
+            self.final: nn.Sequential | None = nn.Sequential(nn.ConvTranspose3d(8, 1, 6, 2, 2), nn.Sigmoid())
         else:
             self.final = None
 

@@ -23,6 +23,7 @@ from stereonav.policy.depth.configuration import DepthBaselineConfig, MonoDepthC
 
 class DepthBaselineModel(NavModel):
     config_class = DepthBaselineConfig
+    config: DepthBaselineConfig
 
     def __init__(self, config: DepthBaselineConfig, depth_net: torch.nn.Module, pretrained: bool = True):
         super().__init__(config)
@@ -74,6 +75,7 @@ class DepthBaselineModel(NavModel):
 
 class MonoDepthModel(DepthBaselineModel):
     config_class = MonoDepthConfig
+    config: MonoDepthConfig
 
     def __init__(self, config: MonoDepthConfig | None = None, pretrained: bool = True):
         config = config or MonoDepthConfig()
@@ -97,6 +99,7 @@ def _mono_depth_net(config: MonoDepthConfig, pretrained: bool) -> torch.nn.Modul
     kwargs = dict(min_depth=config.min_depth, max_depth=config.max_depth, input_width=config.depth_anything_width)
     if config.depth_model == "depth-anything-tiny":
         return da.DepthAnythingAdapter.from_config(da.tiny_depth_anything_config(), **kwargs)
+    assert config.depth_anything_path is not None  # MonoDepthConfig requires it for depth-anything
     if pretrained:
         return da.DepthAnythingAdapter.from_pretrained(config.depth_anything_path, **kwargs)
     # loading a checkpoint: the architecture from the local config, the weights from the checkpoint
@@ -107,6 +110,8 @@ def _mono_depth_net(config: MonoDepthConfig, pretrained: bool) -> torch.nn.Modul
 
 class StereoDepthModel(DepthBaselineModel):
     config_class = StereoDepthConfig
+    config: StereoDepthConfig
+    depth_net: MSNet3D
 
     def __init__(self, config: StereoDepthConfig | None = None, pretrained: bool = True):
         config = config or StereoDepthConfig()

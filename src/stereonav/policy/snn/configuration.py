@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import ClassVar, cast
 
 from stereonav.perception.losses import PERCEPTION_LOSSES
 from stereonav.perception.stereovoxelnet.configuration import AUTHORS_EXTRACTOR_BLOCKS, StereoVoxelNetConfig
@@ -43,7 +43,7 @@ class SNNConfig(PolicyConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        self.encoder_pool = tuple(int(v) for v in self.encoder_pool)
+        self.encoder_pool = cast(tuple[int, int], tuple(int(v) for v in self.encoder_pool))
         if self.perception_loss not in PERCEPTION_LOSSES:
             raise ValueError(f"unknown perception loss {self.perception_loss!r}; choose one of {', '.join(PERCEPTION_LOSSES)}")
         if self.level_weights is not None:

@@ -23,6 +23,7 @@ from stereonav.policy.snn.configuration import SNNConfig
 
 class SNNModel(NavModel):
     config_class = SNNConfig
+    config: SNNConfig
 
     def __init__(self, config: SNNConfig | None = None):
         config = config or SNNConfig()
