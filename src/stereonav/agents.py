@@ -22,10 +22,17 @@ from stereonav.geometry.camera import CameraSpec
 class Agent(Protocol):
     privileged: bool
     """If True the caller adds the scene's global ``OccupancyMap`` as ``info["occupancy_map"]`` at reset."""
-    needs: tuple[str, ...]
-    """Observations the environment must render besides the stereo pair and the goal (``VOXELS``, ``DEPTH``)."""
-    camera: CameraSpec | None
-    """The camera it was built for; None for an agent that reads no images (the expert)."""
+
+    # read-only: an attribute or a property satisfies them
+    @property
+    def needs(self) -> tuple[str, ...]:
+        """Observations the environment must render besides the stereo pair and the goal (``VOXELS``, ``DEPTH``)."""
+        ...
+
+    @property
+    def camera(self) -> CameraSpec | None:
+        """The camera it was built for; None for an agent that reads no images (the expert)."""
+        ...
 
     def reset(self, info: dict[str, Any]) -> None: ...
 

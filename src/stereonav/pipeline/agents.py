@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from importlib import resources
 from pathlib import Path
+from typing import cast
 
 from stereonav.agents import Agent
 from stereonav.errors import CheckpointError, StereoNavError
@@ -65,6 +66,7 @@ def make_agent(method: str, checkpoint: str | Path | None = None, camera: Camera
                              if not spec.perceptions else
                              f"unknown {method} perception {perception!r}; choose from {', '.join(spec.perceptions)}")
     if not spec.learned:
+        assert spec.agent is not None  # the registry refuses a method with neither
         factory = resolve(spec.agent)
         return factory(checkpoint=checkpoint, camera=camera, perception=perception, odometry_noise=odometry_noise)
     from stereonav.policy.agent import LearnedAgent
@@ -146,6 +148,7 @@ def make_planner_agent(perception: str = "gt", checkpoint=None, camera: CameraSp
     camera = camera or CameraSpec()
     grid = GridSpec()
     config = config or PlannerConfig(**PERCEPTION_DEFAULTS[perception])
+    source: GroundTruthVoxels | SGBMVoxels | SNNVoxels
     if perception == "gt":
         source = GroundTruthVoxels()
     elif perception == "sgbm":
@@ -170,5 +173,7 @@ def make_planner_eval_agent(checkpoint=None, camera: CameraSpec | None = None, p
     perception = perception or "gt"
     config = None
     if odometry_noise is not None:
-        config = PlannerConfig(**PERCEPTION_DEFAULTS.get(perception, {}), odometry_noise=tuple(odometry_noise))
+        # PlannerConfig checks that it is a pair
+        noise = cast(tuple[float, float], tuple(odometry_noise))
+        config = PlannerConfig(**PERCEPTION_DEFAULTS.get(perception, {}), odometry_noise=noise)
     return make_planner_agent(perception, checkpoint, camera, config=config)

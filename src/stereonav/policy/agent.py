@@ -12,7 +12,7 @@ is faster on this CPU (AMX), through :func:`~stereonav.policy.inference.optimize
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 import torch
@@ -23,6 +23,11 @@ from stereonav.geometry.camera import CameraSpec
 from stereonav.geometry.grid import GridSpec
 from stereonav.geometry.robot import RobotSpec
 from stereonav.methods import get_method, method_names
+from stereonav.policy.configuration import PolicyConfig
+
+if TYPE_CHECKING:
+    from stereonav.expert.guidance import PathGuide
+    from stereonav.geometry.fusion import GridFusion
 
 GUIDE_THRESHOLD = 0.5
 """Occupancy probability above which a predicted voxel goes into the guide's map."""
@@ -41,10 +46,25 @@ def _make_guide(method: str, cfg, camera: CameraSpec, grid: GridSpec, odometry_n
     return make_path_guide(None, guide, camera, grid, odometry_noise=odometry_noise)
 
 
+class PolicyRunner(Protocol):
+    """What a LearnedAgent drives: a NavModel, its optimised copy, or an ONNX export's OnnxModel."""
+
+    @property
+    def config(self) -> PolicyConfig: ...
+
+    def eval(self) -> Any: ...
+
+    def predict_action(self, batch: dict) -> torch.Tensor: ...
+
+    def perceive(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor | None]: ...
+
+    def decide(self, h_o: torch.Tensor, batch: dict) -> torch.Tensor: ...
+
+
 class LearnedAgent:
     privileged = False
 
-    def __init__(self, model: torch.nn.Module, camera: CameraSpec | None = None, grid: GridSpec | None = None,
+    def __init__(self, model: PolicyRunner, camera: CameraSpec | None = None, grid: GridSpec | None = None,
                  robot: RobotSpec | None = None, bf16: bool | None = None, optimize: bool = True,
                  compile: bool = False, odometry_noise: tuple[float, float] | None = None):
         """``camera`` / ``grid``: the environment's, checked against the model's (default: the model's own)."""
@@ -70,22 +90,25 @@ class LearnedAgent:
         if self.memory != "none" and not self.needs_voxels:
             raise ValueError(f"memory {self.memory!r} fuses the voxel observation, which only gt-grid reads at "
                              f"inference; {self.method!r} was configured with it")
-        self._fusion = None
+        self._fusion: GridFusion | None = None
         if self.memory == "fused":
             from stereonav.geometry.fusion import GridFusion
 
             self._fusion = GridFusion(grid, camera.baseline / 2.0, getattr(cfg, "memory_horizon", None))
-        self._start_pose = None
+        self._start_pose: np.ndarray | None = None
         self.guidance = getattr(cfg, "guidance", "none")
-        self._guide = None
+        self._guide: PathGuide | None = None
         if self.guidance == "waypoint":
             self._guide = _make_guide(self.method, cfg, camera, grid, odometry_noise)
         if bf16 is None:
             bf16 = self.spec.bf16 and has_amx_bf16()
         self.bf16 = bool(bf16)
+        self.model: PolicyRunner
         if optimize:
             from stereonav.policy.inference import optimize_for_inference
 
+            if not isinstance(model, torch.nn.Module):
+                raise TypeError(f"optimize=True rewrites a torch model; {type(model).__name__} runs as it is (optimize=False)")
             self.model = optimize_for_inference(model, bf16=self.bf16, compile=compile)
         else:
             self.model = model.eval()
@@ -103,9 +126,11 @@ class LearnedAgent:
         """This step's waypoint from the guide, mapping the voxels the policy's features came from."""
         if info is None or "pose" not in info:
             raise KeyError("a waypoint-guided agent needs info['pose'] every step (wheel odometry)")
+        assert self._guide is not None  # called only for a guided agent
         if self.needs_voxels:
             grid = np.asarray(obs[VOXELS])  # this step's ground truth (the guide fuses it itself)
         else:
+            assert voxels is not None  # _make_guide checked that the policy reads the full grid
             grid = (voxels[0].float() > GUIDE_THRESHOLD).to(torch.uint8).cpu().numpy()
         return self._guide.waypoint(obs, info, voxels=grid)
 
@@ -168,7 +193,7 @@ class LearnedAgent:
                 h_o, voxels = self.model.perceive(batch)
                 batch[WAYPOINT] = torch.from_numpy(self._waypoint(observation, info, voxels))[None]
                 action = self.model.decide(h_o, batch)
-            action = action[0].float().cpu().numpy()
-        if not np.all(np.isfinite(action)):
-            raise FloatingPointError(f"{self.method} model produced a non-finite action {action.tolist()}")
-        return self.robot.clip_action(action).astype(np.float32)
+            vw = action[0].float().cpu().numpy()
+        if not np.all(np.isfinite(vw)):
+            raise FloatingPointError(f"{self.method} model produced a non-finite action {vw.tolist()}")
+        return self.robot.clip_action(vw).astype(np.float32)

@@ -19,6 +19,7 @@ docs/models.md.
 from __future__ import annotations
 
 import copy
+from typing import Any
 
 import torch
 from torch import nn
@@ -37,7 +38,8 @@ class InferenceModel(nn.Module):
 
     def __init__(self, model: nn.Module, bf16: bool):
         super().__init__()
-        self.model = model
+        # a NavModel, duck-typed: predict_voxels exists only on the methods that predict voxels
+        self.model: Any = model
         self.bf16 = bool(bf16)
 
     @property
