@@ -158,10 +158,12 @@ def run(args: argparse.Namespace) -> int:
     from stereonav.evaluation.runner import run_episode
     from stereonav.evaluation.summary import format_summary, summarize
     from stereonav.pipeline.agents import make_agent
+    from stereonav.policy.agent import LearnedAgent
     from stereonav.sim.scenes import get_scene
     from stereonav.sim.world import World
 
     agent = make_agent(args.method, args.checkpoint)
+    assert isinstance(agent, LearnedAgent)  # the demo's methods (snn, gt-grid) are learned
     gt = K.VOXELS in agent.needs  # an agent on ground-truth voxels (simulation only)
     camera = agent.camera
     period = float(getattr(agent.robot, "control_period", 0.2))

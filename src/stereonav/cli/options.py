@@ -4,6 +4,10 @@ from __future__ import annotations
 
 import argparse
 import json
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from stereonav.configs.presets import Preset
 
 
 def add_preset_option(p: argparse.ArgumentParser, what: str) -> None:
@@ -20,7 +24,7 @@ def add_set_option(p: argparse.ArgumentParser) -> None:
                         "the run's saved config records the result")
 
 
-def resolve_preset(name: str, overrides) -> object:
+def resolve_preset(name: str, overrides) -> Preset:
     """The named preset with ``--set`` overrides; a bad override is a clear error (exit code 2)."""
     from stereonav.configs.presets import apply_overrides, get_preset
     from stereonav.errors import ConfigError

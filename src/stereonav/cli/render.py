@@ -39,9 +39,11 @@ def run(args: argparse.Namespace) -> int:
         raise StereoNavError(str(exc)) from None
     world = World(camera=camera)
     world.load(args.scene)
+    scene = world.scene
+    assert scene is not None  # just loaded
     pose = np.asarray(args.pose, dtype=float) if args.pose is not None else default_view_pose(world)
     if world.collides(pose):
-        raise StereoNavError(f"pose {pose.tolist()} is inside an obstacle of {world.scene.name}; pick a free spot")
+        raise StereoNavError(f"pose {pose.tolist()} is inside an obstacle of {scene.name}; pick a free spot")
     world.set_pose(pose)
     if args.light_seed is not None:
         world.randomize_lights(args.light_seed)
@@ -57,12 +59,12 @@ def run(args: argparse.Namespace) -> int:
         "topdown": _save_topdown(world, pose, args.out / "topdown.png"),
     }
     world.close()
-    summary = {"scene": world.scene.name, "pose": [round(float(v), 4) for v in pose], "resolution": [width, height],
+    summary = {"scene": scene.name, "pose": [round(float(v), 4) for v in pose], "resolution": [width, height],
                "occupied_voxels": int(voxels.sum()), "files": {k: str(v) for k, v in files.items()}}
     if args.json:
         print(json.dumps(summary))
     else:
-        print(f"{world.scene.name} at pose ({pose[0]:.2f}, {pose[1]:.2f}, {math.degrees(pose[2]):.0f}°): "
+        print(f"{scene.name} at pose ({pose[0]:.2f}, {pose[1]:.2f}, {math.degrees(pose[2]):.0f}°): "
               f"{int(voxels.sum())} occupied voxels; wrote {', '.join(p.name for p in files.values())} to {args.out}")
     return 0
 

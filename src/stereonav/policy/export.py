@@ -28,6 +28,7 @@ import os
 import shutil
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -37,6 +38,9 @@ from stereonav.atomic import fsync_dir
 from stereonav.constants import EXPORT_FORMATS, GOAL, VOXELS, WAYPOINT
 from stereonav.errors import CheckpointError, StereoNavError
 from stereonav.methods import get_method, method_names
+
+if TYPE_CHECKING:
+    from stereonav.policy.base import NavModel
 
 EXPORT_FORMAT = "stereonav-onnx"
 EXPORT_VERSION = 1
@@ -63,7 +67,7 @@ def observation_keys(method: str) -> tuple[str, ...]:
 
 
 class _Perceive(nn.Module):
-    def __init__(self, model: nn.Module, keys: tuple[str, ...], with_voxels: bool):
+    def __init__(self, model: NavModel, keys: tuple[str, ...], with_voxels: bool):
         super().__init__()
         self.model, self.keys, self.with_voxels = model, keys, with_voxels
 
@@ -73,7 +77,7 @@ class _Perceive(nn.Module):
 
 
 class _Decide(nn.Module):
-    def __init__(self, model: nn.Module, guided: bool):
+    def __init__(self, model: NavModel, guided: bool):
         super().__init__()
         self.model, self.guided = model, guided
 
@@ -97,7 +101,7 @@ def example_inputs(config, method: str) -> dict[str, torch.Tensor]:
     return out
 
 
-def export_onnx(model: nn.Module, method: str, out: str | Path, parity_batches=None, quiet: bool = True) -> dict:
+def export_onnx(model: NavModel, method: str, out: str | Path, parity_batches=None, quiet: bool = True) -> dict:
     """Export ``model`` (eval mode) into the directory ``out``; returns what ``export.json`` records.
 
     ``parity_batches``: observations (dicts of batch-1 tensors), or a function that makes them, on
@@ -167,7 +171,7 @@ def _export(module: nn.Module, args: tuple, path: Path, input_names, output_name
                           output_names=list(output_names), dynamo=True, external_data=False)
 
 
-def parity(torch_model: nn.Module, onnx_model: OnnxModel, batches) -> dict:
+def parity(torch_model: NavModel, onnx_model: OnnxModel, batches) -> dict:
     """Worst differences between the torch and ONNX runtimes over ``batches``: h_o, voxels, actions."""
     h_err, vox_err, act_err, same = 0.0, 0.0, 0.0, 0
     for batch in batches:
@@ -178,6 +182,7 @@ def parity(torch_model: nn.Module, onnx_model: OnnxModel, batches) -> dict:
         a_o = onnx_model.decide(h_o, batch)
         h_err = max(h_err, float((h_t - h_o).abs().max()))
         if v_t is not None:
+            assert v_o is not None  # exported with a voxels output because the model has one
             vox_err = max(vox_err, float((v_t - v_o).abs().max()))
         act_err = max(act_err, float((a_t - a_o).abs().max()))
         same += int(torch.allclose(a_t, a_o, atol=1e-4))
@@ -194,7 +199,7 @@ class _OpenVinoSession:
         except ImportError:
             raise StereoNavError("the openvino runtime needs the optional package openvino: "
                                  "pip install -e .[openvino]") from None
-        config = {"PERFORMANCE_HINT": "LATENCY"}  # batch 1, one stream: the agent's case
+        config: dict[str, str | int] = {"PERFORMANCE_HINT": "LATENCY"}  # batch 1, one stream: the agent's case
         if threads is not None:
             config["INFERENCE_NUM_THREADS"] = int(threads)
         self._compiled = ov.Core().compile_model(str(path), "CPU", config)

@@ -13,6 +13,8 @@
 
 from __future__ import annotations
 
+from typing import cast
+
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -51,7 +53,7 @@ class ObstacleEncoder(nn.Module):
         n = self.grid_size
         if grid.ndim != 4 or tuple(grid.shape[1:]) != (n, n, n):
             raise ValueError(f"obstacle encoder expects a (B, {n}, {n}, {n}) grid, got shape {tuple(grid.shape)}")
-        first = self.convs[0]
+        first = cast(nn.Conv3d, self.convs[0])
         x = grid.unsqueeze(1).to(first.weight.dtype)  # (B, 1, n, n, n)
         if first.kernel_size == (4, 4, 4) and first.stride == (2, 2, 2) and first.padding == (0, 0, 0) and n % 2 == 0:
             # The same convolution computed as a 2×2×2 kernel over 2×2×2 blocks folded into 8 channels:
@@ -92,7 +94,7 @@ class GoalEncoder(nn.Module):
         if goal.ndim != 2 or goal.shape[1] != self.in_features:
             raise ValueError(f"goal must be (B, {self.in_features}) = (d, cos θ, sin θ)"
                              f"{' ‖ waypoint' if self.in_features == 6 else ''}, got shape {tuple(goal.shape)}")
-        return self.fc(goal.to(self.fc[0].weight.dtype))
+        return self.fc(goal.to(cast(nn.Linear, self.fc[0]).weight.dtype))
 
 
 NORMS = ("batch", "layer", "none")

@@ -10,6 +10,7 @@ import random
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from stereonav import __version__
 from stereonav.atomic import write_json
@@ -54,7 +55,7 @@ def check_same_run(saved: dict, new: dict) -> None:
         return config
 
     def flat(config: dict, prefix: str = "") -> dict:
-        out = {}
+        out: dict[str, Any] = {}
         for k, v in config.items():
             out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) and v else {f"{prefix}{k}": v})
         return out

@@ -36,10 +36,10 @@ import json
 import math
 import random
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Sequence, Sized
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import torch
@@ -65,10 +65,11 @@ ExportFn = Callable[[Path, nn.Module, dict], None]
 
 def set_model_stage(model: nn.Module, stage: str) -> None:
     """Switch ``model`` to ``stage`` through whichever interface it has."""
-    if callable(getattr(model, "set_stage", None)):
-        model.set_stage(stage)
+    setter = getattr(model, "set_stage", None)
+    if callable(setter):
+        setter(stage)
     elif hasattr(model, "stage"):
-        model.stage = stage
+        cast(Any, model).stage = stage  # a plain attribute, not a parameter or a sub-module
     else:
         raise TypeError(f"{type(model).__name__} has neither set_stage() nor a stage attribute")
 
@@ -104,7 +105,9 @@ def _autocast(device: torch.device, enabled: bool):
 
 def capture_rng() -> dict:
     """Every RNG's state in a ``weights_only``-loadable form (tensors, ints, lists)."""
-    kind, keys, pos, has_gauss, cached = np.random.get_state()
+    np_state = np.random.get_state()
+    assert isinstance(np_state, tuple)  # legacy=True, the default, gives the tuple
+    kind, keys, pos, has_gauss, cached = np_state
     py_version, py_state, py_gauss = random.getstate()
     state = {
         "torch": torch.get_rng_state(),
@@ -165,6 +168,17 @@ def epoch_lr(cfg: TrainConfig, epoch: int, epochs: int) -> float:
     raise ValueError(f"unknown lr_schedule {cfg.lr_schedule!r}; choose one of {', '.join(LR_SCHEDULES)}")
 
 
+def _size(ds: Dataset) -> int:
+    """Its number of samples: every map-style dataset has __len__, which torch's Dataset does not declare."""
+    return len(cast(Sized, ds))
+
+
+def _running_stats(m: nn.modules.batchnorm._BatchNorm) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    if m.running_mean is None or m.running_var is None or m.num_batches_tracked is None:
+        raise ValueError(f"{type(m).__name__} keeps no running statistics to recalibrate")
+    return m.running_mean, m.running_var, m.num_batches_tracked
+
+
 @torch.no_grad()
 def recalibrate_batchnorm(model: nn.Module, dataset: Dataset, samples: int, batch_size: int, seed: int,
                           device: torch.device) -> int:
@@ -176,17 +190,19 @@ def recalibrate_batchnorm(model: nn.Module, dataset: Dataset, samples: int, batc
     (frozen parts) keep theirs.
     """
     norms = [m for m in model.modules() if isinstance(m, nn.modules.batchnorm._BatchNorm) and m.training]
-    if not norms or samples <= 0 or len(dataset) == 0:
+    if not norms or samples <= 0 or _size(dataset) == 0:
         return 0
-    saved = [(m.momentum, m.running_mean.clone(), m.running_var.clone(), m.num_batches_tracked.clone())
-             for m in norms]
+    saved: list[tuple[float | None, torch.Tensor, torch.Tensor, torch.Tensor]] = []
+    for m in norms:
+        mean, var, count = _running_stats(m)
+        saved.append((m.momentum, mean.clone(), var.clone(), count.clone()))
     ran: set[int] = set()
     hooks = [m.register_forward_pre_hook(lambda mod, _inp: ran.add(id(mod))) for m in norms]
     for m in norms:
         m.reset_running_stats()
         m.momentum = None  # cumulative moving average = the plain mean over the batches seen
     g = torch.Generator().manual_seed(int(seed))
-    order = torch.randperm(len(dataset), generator=g)[:samples].tolist()
+    order = torch.randperm(_size(dataset), generator=g)[:samples].tolist()
     bs = max(2, batch_size)
     loader = DataLoader(Subset(dataset, order), batch_size=bs, shuffle=False,
                         drop_last=len(order) % bs == 1)
@@ -199,9 +215,10 @@ def recalibrate_batchnorm(model: nn.Module, dataset: Dataset, samples: int, batc
         for m, (momentum, mean, var, count) in zip(norms, saved):
             m.momentum = momentum
             if id(m) not in ran:  # not on this stage's path: its statistics stay as they were
-                m.running_mean.copy_(mean)
-                m.running_var.copy_(var)
-                m.num_batches_tracked.copy_(count)
+                running_mean, running_var, batches = _running_stats(m)
+                running_mean.copy_(mean)
+                running_var.copy_(var)
+                batches.copy_(count)
     return sum(id(m) in ran for m in norms)
 
 
@@ -210,14 +227,14 @@ def _strided(ds: Dataset | None, stride: int, offset: int = 0) -> Dataset | None
     ``stride`` consecutive epochs together see every frame once."""
     if ds is None or stride <= 1:
         return ds
-    return Subset(ds, range(offset % stride, len(ds), stride))
+    return Subset(ds, range(offset % stride, _size(ds), stride))
 
 
 def _train_loader(ds: Dataset, cfg: TrainConfig, dist: DistInfo, seed: int) -> DataLoader:
     # DistributedSampler also serves the single process (num_replicas=1): its permutation is a
     # pure function of (seed, epoch), which is what makes --resume exact. The global batch is
     # split evenly over the processes.
-    sampler = DistributedSampler(ds, num_replicas=dist.world_size, rank=dist.rank, shuffle=True, seed=seed,
+    sampler: DistributedSampler = DistributedSampler(ds, num_replicas=dist.world_size, rank=dist.rank, shuffle=True, seed=seed,
                                  drop_last=False)
     per_rank = max(1, cfg.batch_size // dist.world_size)
     # BatchNorm cannot train on a batch of one sample: drop a last batch of exactly one.
@@ -227,10 +244,10 @@ def _train_loader(ds: Dataset, cfg: TrainConfig, dist: DistInfo, seed: int) -> D
 
 
 def _val_loader(ds: Dataset | None, cfg: TrainConfig, dist: DistInfo) -> DataLoader | None:
-    if ds is None or len(ds) == 0:
+    if ds is None or _size(ds) == 0:
         return None
     # Every sample exactly once over all processes (no padding, unlike DistributedSampler).
-    shard = Subset(ds, range(dist.rank, len(ds), dist.world_size)) if dist.distributed else ds
+    shard = Subset(ds, range(dist.rank, _size(ds), dist.world_size)) if dist.distributed else ds
     per_rank = max(1, cfg.batch_size // dist.world_size)
     return DataLoader(shard, batch_size=per_rank, shuffle=False, num_workers=cfg.num_workers,
                       pin_memory=dist.device.type == "cuda")
@@ -398,8 +415,8 @@ def _set_stage_up(raw_model: nn.Module, stage: Stage, si: int, datasets: Dataset
     set_stage(raw_model, stage.name)
     train_full, val_ds = datasets(stage)
     val_ds = _strided(val_ds, cfg.val_frame_stride)  # a fixed subset: epochs stay comparable
-    if len(train_full) < max(1, cfg.frame_stride):
-        raise ValueError(f"stage {stage.name!r}: the training split has {len(train_full)} samples, "
+    if _size(train_full) < max(1, cfg.frame_stride):
+        raise ValueError(f"stage {stage.name!r}: the training split has {_size(train_full)} samples, "
                          f"fewer than the frame stride {cfg.frame_stride}")
     val_loader = _val_loader(val_ds, cfg, dist)
     optimizer = make_optimizer(raw_model, cfg)
@@ -417,8 +434,11 @@ def _train_epoch(raw_model: nn.Module, setup: _StageSetup, stage: Stage, si: int
     """One epoch of ``stage``: the strided training subset, the lr of the schedule, then validation."""
     t0 = time.perf_counter()
     train_ds = _strided(setup.train_full, cfg.frame_stride, offset=epoch)
+    assert train_ds is not None  # a subset of train_full, which is never None
     train_loader = _train_loader(train_ds, cfg, dist, seed=setup.shuffle_seed)
-    train_loader.sampler.set_epoch(epoch)  # the shuffle of (seed, stage, epoch)
+    sampler = train_loader.sampler
+    assert isinstance(sampler, DistributedSampler)  # _train_loader's
+    sampler.set_epoch(epoch)  # the shuffle of (seed, stage, epoch)
     train_loader.generator.manual_seed(setup.shuffle_seed * 100_003 + epoch)  # worker seeds, likewise
     for group in setup.optimizer.param_groups:
         group["lr"] = epoch_lr(cfg, epoch, stage.epochs)
@@ -433,8 +453,8 @@ def _train_epoch(raw_model: nn.Module, setup: _StageSetup, stage: Stage, si: int
     return {
         "stage": stage.name, "stage_index": si, "epoch": epoch + 1, "global_epoch": global_epoch,
         "train_loss": train.pop("loss"), "val_loss": val.pop("loss", None),
-        "train": train, "val": val, "train_samples": len(train_ds), "seconds": seconds,
-        "samples_per_s": len(train_ds) / train_seconds if train_seconds > 0 else None,
+        "train": train, "val": val, "train_samples": _size(train_ds), "seconds": seconds,
+        "samples_per_s": _size(train_ds) / train_seconds if train_seconds > 0 else None,
     }
 
 
@@ -517,16 +537,16 @@ def fit(
             stopped = True  # stopped at a stage boundary: no need to set the next stage up
             break
         stage = stages[si]
-        resuming_here = pending is not None and si == start.stage
-        if resuming_here and start.epoch == 0:
-            restore_rng(pending["rng"])  # a stage boundary: the uninterrupted run sets up from here too
+        here = pending if si == start.stage else None  # the saved state, when it resumes in this stage
+        if here is not None and start.epoch == 0:
+            restore_rng(here["rng"])  # a stage boundary: the uninterrupted run sets up from here too
         setup = _set_stage_up(raw_model, stage, si, datasets, cfg, dist, set_stage)
         first_epoch = 0
-        if resuming_here and start.epoch > 0:
-            setup.optimizer.load_state_dict(pending["optimizer"])
+        if here is not None and start.epoch > 0:
+            setup.optimizer.load_state_dict(here["optimizer"])
             first_epoch = start.epoch
-            restore_rng(pending["rng"])  # mid-stage: the uninterrupted run went straight into this epoch
-        pending = pending if not resuming_here else None
+            restore_rng(here["rng"])  # mid-stage: the uninterrupted run went straight into this epoch
+        pending = pending if here is None else None
 
         for epoch in range(first_epoch, stage.epochs):
             if stop_after_epochs is not None and epochs_this_run >= stop_after_epochs:
@@ -559,6 +579,7 @@ def fit(
             from stereonav.train.curves import plot_curves
 
             plot_curves(history, paths.curves, title=title)
+        assert writer is not None  # opened by the main process
         writer.close()
     barrier(dist)
     return {"finished": finished, "history": history, "best": best, "out": str(paths.out),
