@@ -1,4 +1,4 @@
-"""mypy over the type-checked layers (pyproject.toml's [tool.mypy] files); part of the suite, so CI runs it."""
+"""mypy over the package (pyproject.toml's [tool.mypy] files); part of the suite, so CI runs it."""
 
 from __future__ import annotations
 

@@ -16,6 +16,7 @@ import statistics
 import tempfile
 import time
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -89,7 +90,8 @@ def run(
     episodes = 2 * workers if quick else 4 * workers
     tmp = Path(tempfile.mkdtemp(prefix="stereonav-bench-dataset-"))
     try:
-        cfg = CollectConfig(scenes=(scene,), episodes_per_scene=episodes, resolution=tuple(resolution), seed=12345)
+        cfg = CollectConfig(scenes=(scene,), episodes_per_scene=episodes, resolution=cast(tuple[int, int], tuple(resolution)),
+                            seed=12345)
         if agent is not None:
             cfg = CollectConfig(**{**cfg.__dict__, "agent": agent})
         result = collect(tmp / "demos", cfg, workers=workers, progress=False)

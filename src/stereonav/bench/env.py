@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import statistics
 import time
+from typing import Any
 
 import numpy as np
 
@@ -32,7 +33,9 @@ def run(quick: bool = False, scene: str = "apartment_0") -> dict:
     out: dict = {"scene": scene, "repetitions": reps, "steps_per_rep": n}
     for res in ((336, 188), (672, 376)):
         tag = f"{res[0]}"
-        for name, kw in (("rgb", {}), ("rgb_depth_voxels", {"with_depth": True, "with_voxels": True})):
+        variants: tuple[tuple[str, dict[str, Any]], ...] = (
+            ("rgb", {}), ("rgb_depth_voxels", {"with_depth": True, "with_voxels": True}))
+        for name, kw in variants:
             env = PointNavEnv(scene=scene, resolution=res, end_on_collision=False, **kw)
             _steps_per_s(env, 5, rng)  # warm-up: scene build, GL context, distance field
             rates = [_steps_per_s(env, n, rng) for _ in range(reps)]

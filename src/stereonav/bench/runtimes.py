@@ -47,6 +47,8 @@ def _child(runtime: str, source: dict, export_dir: str | None, calls: int, threa
     elif runtime in ("onnx", "openvino"):
         from stereonav.policy.export import OnnxModel
 
+        if export_dir is None:
+            raise ValueError(f"the {runtime} runtime runs an export directory; none given")
         onnx_model = OnnxModel(export_dir, threads=threads, engine="openvino" if runtime == "openvino" else "onnxruntime")
         fn = lambda: onnx_model.predict_action(batch)  # noqa: E731
     else:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import statistics
 import time
+from typing import Any
 
 from stereonav.constants import ACTION, DEPTH, GOAL, LEFT, RIGHT, VOXELS
 
@@ -18,7 +19,7 @@ DEFAULT_CASES = (("snn", "perception", 8), ("snn", "policy", 16), ("snn", "joint
 # The stereo-depth network's depth stage is left out: one training step of it at 336×188 takes
 # minutes on 2 cores (pass it in ``cases`` to measure it anyway).
 EXTRA_CASES = (("resnet", "policy", 16), ("gt-grid", "policy", 16))
-PERCEPTION_VARIANTS = {
+PERCEPTION_VARIANTS: dict[str, dict[str, Any]] = {
     "authors": {},
     "half-res": {"input_scale": 2},
     "slim": {"extractor_blocks": [1, 4, 1, 1], "fc_hidden": 128},

@@ -40,7 +40,7 @@ def parity_frames(model, method: str, scene: str, n: int) -> list[dict]:
     guided = getattr(cfg, "guidance", "none") == "waypoint"
     with_voxels = K.VOXELS in get_method(method).observes
     env = PointNavEnv(scene, camera=cfg.camera, with_voxels=with_voxels, max_steps=10 * n)
-    frames = []
+    frames: list[dict[str, torch.Tensor]] = []
     try:
         episode = load_episodes(scene)[0]
         obs, info = env.reset(options={"episode": episode})

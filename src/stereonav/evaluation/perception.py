@@ -90,7 +90,7 @@ def evaluate_perception(data, source: str = "snn", checkpoint=None, split: str =
     if not episodes:
         raise ValueError(f"{data} has no {split!r} episodes")
     jobs = [(e, t) for e in episodes for t in range(0, e.num_frames, frame_stride)]
-    soft = {}  # size -> [Σ p·g, Σ (p + g − p·g)]
+    soft: dict[int, list[float]] = {}  # size -> [Σ p·g, Σ (p + g − p·g)]
     hard: dict[int, M.Confusion] = {}
     near_vox, near_col, path_col = M.Confusion(), M.Confusion(), M.Confusion()
     swept = {float(th): (M.Confusion(), M.Confusion()) for th in sweep}  # threshold -> (near, path) columns

@@ -18,6 +18,7 @@ import os
 import time
 from collections.abc import Callable, Iterable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -25,6 +26,9 @@ from stereonav import constants as K
 from stereonav.agents import Agent
 from stereonav.atomic import write_lines
 from stereonav.geometry.camera import CameraSpec
+
+if TYPE_CHECKING:
+    from stereonav.envs.episode import Episode
 
 EPISODES_FILE = "episodes.jsonl"
 
@@ -157,7 +161,7 @@ def evaluate(
     from stereonav.geometry.robot import RobotSpec
 
     world = World(camera, RobotSpec())
-    plan = []
+    plan: list[tuple[str, Episode]] = []
     for scene in scenes:
         if episode_set == "val":
             eps = validation_episodes_for_scene(scene, episodes_per_scene, world=world)

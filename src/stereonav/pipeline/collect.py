@@ -23,12 +23,12 @@ import threading
 import time
 import traceback
 import zlib
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -350,6 +350,7 @@ def collect_episode(scene: str, index: int) -> dict:
                 if learner is not None:  # the model drives; the expert's action is only the label
                     action = env.robot.clip_action(learner.act({**obs, K.VOXELS: voxels}, info)).astype(np.float32)
                 elif noise is not None:  # DART: the perturbed action is executed, the clean one was stored
+                    assert sigma is not None  # the noise generator exists only with a sigma
                     action = env.robot.clip_action(action + noise.normal(0.0, sigma)).astype(np.float32)
                 obs, _, terminated, truncated, info = env.step(action)
                 if terminated or truncated:
@@ -400,7 +401,7 @@ STOP_GRACE_SECONDS = 5.0
 """After SIGTERM, how long a worker may take to drop its episode before it is ended outright."""
 
 
-def _exit_worker() -> None:
+def _exit_worker() -> NoReturn:
     os._exit(128 + signal.SIGTERM)  # no interpreter teardown: nothing of the worker is worth flushing
 
 
@@ -635,7 +636,7 @@ class CollectInterrupted(KeyboardInterrupt):
 
 
 @contextmanager
-def _stop_signals():
+def _stop_signals() -> Iterator[list[int]]:
     """While scheduling, SIGINT and SIGTERM only record themselves; the loop then stops the pool.
 
     A KeyboardInterrupt raised wherever the parent happens to be (inside a weakref callback of

@@ -21,6 +21,7 @@ import json
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 from stereonav.atomic import write_json, write_text
 from stereonav.methods import RunSpec, method_names, reproduction_runs
@@ -73,16 +74,17 @@ def seed_table(out: Path, runs: tuple[Run, ...], preset_seed: int, finished: set
             groups.setdefault(base, []).append((preset_seed if r.seed is None else r.seed, recs))
     rows = []
     for base, per_seed in groups.items():
-        row = {"run": base, "seeds": []}
+        seeds: list[dict[str, Any]] = []
+        row: dict[str, Any] = {"run": base, "seeds": seeds}
         for seed, recs in sorted(per_seed, key=lambda x: x[0]):
-            entry = {"seed": seed, "n": len(recs)}
+            entry: dict[str, Any] = {"seed": seed, "n": len(recs)}
             for split in ("all", "seen", "novel"):
                 rs = [x for x in recs if split == "all" or x.get("split") == split]
                 entry[split] = aggregate(rs)["SR"]["mean"] if rs else None
             entry["collision_ended"] = int(sum(x["collisions"] > 0 and not x["success"] for x in recs))
-            row["seeds"].append(entry)
+            seeds.append(entry)
         for split in ("all", "seen", "novel"):
-            vals = [e[split] for e in row["seeds"] if e[split] is not None]
+            vals = [e[split] for e in seeds if e[split] is not None]
             row[split] = {"mean": float(np.mean(vals)) if vals else None,
                           "sd": float(np.std(vals, ddof=1)) if len(vals) > 1 else None}
         rows.append(row)
@@ -281,7 +283,7 @@ def _report(out: Path, preset, preset_name: str, runs, all_runs, finished: set[s
 
     records = {r.report_as: recs(r.name) for r in all_runs if r.report_as}
     records = {m: rs for m, rs in records.items() if rs}
-    ablations = {}
+    ablations: dict[str, dict[Any, Any]] = {}
     if recs("snn-no-modular"):
         ablations["modular"] = {"with": records.get("snn", []), "without": recs("snn-no-modular")}
     if recs("gt-grid-16") or recs("gt-grid-4"):

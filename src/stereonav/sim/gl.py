@@ -22,7 +22,7 @@ _lock = threading.Lock()
 _context = None
 _backend: str | None = None
 _thread: int | None = None
-_render_contexts: weakref.WeakSet = None  # type: ignore[assignment]
+_render_contexts: weakref.WeakSet | None = None
 
 
 def _import_backend(name: str):

@@ -135,8 +135,8 @@ def plot_scene_trajectories(
         pts = [np.asarray(p, float)[:2] for recs in per_method.values() for r in recs
                for p in list(r.get("trajectory") or []) + [r.get("start"), r.get("goal")] if p is not None]
         if pts:
-            pts = np.stack(pts)
-            lo, hi = pts.min(0) - 0.5, pts.max(0) + 0.5
+            xy = np.stack(pts)
+            lo, hi = xy.min(0) - 0.5, xy.max(0) + 0.5
             extent = (lo[0], hi[0], lo[1], hi[1])
     aspect = 1.0 if extent is None else max(0.3, min(3.0, (extent[3] - extent[2]) / max(extent[1] - extent[0], 1e-6)))
     panel_w = 4.6
@@ -158,7 +158,8 @@ def plot_scene_trajectories(
             if len(traj) >= 2:
                 segs = np.stack([traj[:-1], traj[1:]], axis=1)  # (T-1, 2, 2)
                 t = np.linspace(0.3, 1.0, len(segs))
-                ax.add_collection(LineCollection(segs, colors=cmaps[ok](t), linewidths=1.6, zorder=3))
+                # matplotlib's stub asks for a Sequence; it takes an (N, 2, 2) array as well
+                ax.add_collection(LineCollection(segs, colors=cmaps[ok](t), linewidths=1.6, zorder=3))  # type: ignore[arg-type]
             start = r.get("start") if r.get("start") is not None else (traj[0] if len(traj) else None)
             if start is not None:
                 ax.scatter([start[0]], [start[1]], marker="o", s=28, color=cmaps[ok](0.35), edgecolor="black", linewidth=0.6, zorder=4)

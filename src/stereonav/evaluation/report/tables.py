@@ -137,10 +137,12 @@ def _table_rows(summaries: Mapping[str, dict], methods: Sequence[str], scenes: S
     def row(group: str, name: str, aggs: Mapping[str, Agg | None], is_average: bool):
         cells: dict[str, dict[str, tuple[str, str]]] = {}
         for metric in METRICS:
-            means = {m: (aggs[m][metric]["mean"] if aggs[m] is not None else None) for m in methods if is_comparable(m)}
+            means = {m: (agg[metric]["mean"] if (agg := aggs[m]) is not None else None)
+                     for m in methods if is_comparable(m)}
             marks = rank_marks(means, lower_is_better=metric in LOWER_IS_BETTER)
             cells[metric] = {
-                m: (_cell_text(aggs[m][metric] if aggs[m] is not None else None, with_se=is_average), marks.get(m, ""))
+                m: (_cell_text(agg[metric] if (agg := aggs[m]) is not None else None, with_se=is_average),
+                    marks.get(m, ""))
                 for m in methods
             }
         rows.append((group, name, is_average, cells))
