@@ -24,3 +24,7 @@ class CheckpointError(StereoNavError, ValueError):
 
 class ConfigError(StereoNavError, ValueError):
     """A setting out of its range (a count below 1, say), refused before anything is written."""
+
+
+class CalibrationError(StereoNavError, ValueError):
+    """A camera calibration that cannot be read, or images the model cannot take as they are."""
