@@ -22,6 +22,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "export": ("export", "export a trained agent's network to ONNX (checked against PyTorch on rendered frames)"),
     "report": ("report", "the tables and figures of a directory of evaluations (episodes.jsonl files)"),
     "middlebury": ("middlebury", "SGBM on the real Middlebury Motorcycle pair: disparity errors and voxel IoU"),
+    "drive": ("drive", "a trained agent drives through a folder of real rectified stereo pairs (+ odometry): its actions"),
     "demo": ("demo", "a shipped model (SNN, or --method gt-grid) drives a few novel-scene episodes"),
 }
 
