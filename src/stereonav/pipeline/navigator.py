@@ -155,10 +155,8 @@ class Navigator:
         self._check_rectification = True
         self._last_obs, self._last_voxels = None, None
 
-    def _prepare(self, left, right) -> tuple[np.ndarray, np.ndarray]:
-        """The pair as the model takes it: checked, and resampled to its resolution where needed."""
-        import cv2
-
+    def _checked(self, left, right) -> tuple[np.ndarray, np.ndarray]:
+        """The pair as arrays of the calibration's size (or the model's aspect ratio), or a clear error."""
         imgs = []
         for name, img in (("left", left), ("right", right)):
             img = np.asarray(img)
@@ -174,7 +172,14 @@ class Navigator:
         if cal is None and abs(h * self.camera.width / w - self.camera.height) > ASPECT_TOLERANCE_PX:
             raise CalibrationError(f"the images are {w}x{h}, the model's camera {self.camera.width}x{self.camera.height} "
                                    "(another aspect ratio): pass the camera's calibration, or crop to the model's aspect")
-        if (w, h) != self.camera.resolution:
+        return imgs[0], imgs[1]
+
+    def _resampled(self, left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The (checked) pair at the model's resolution: INTER_AREA, exact for a camera that only differs in size."""
+        import cv2
+
+        imgs = [left, right]
+        if left.shape[:2] != (self.camera.height, self.camera.width):
             imgs = [cv2.resize(img, self.camera.resolution, interpolation=cv2.INTER_AREA) for img in imgs]
         return imgs[0], imgs[1]
 
@@ -185,15 +190,16 @@ class Navigator:
         frame; ``odometry``: (x, y, yaw) in the start frame (None: the last one, standing still).
         ``with_voxels``: also compute :attr:`last_voxels` now.
         """
+        left, right = self._checked(left, right)
         if self._check_rectification:
             self._check_rectification = False
-            dy, n = rectification_offset(np.asarray(left), np.asarray(right))
+            dy, n = rectification_offset(left, right)
             if n >= RECTIFICATION_MIN_MATCHES and dy > RECTIFICATION_MAX_DY_PX:
                 warnings.warn(f"the stereo pair looks unrectified: its {n} left/right feature matches are a median "
                               f"{dy:.1f} px apart vertically (a rectified pair's lie on the same rows, "
                               f"< {RECTIFICATION_MAX_DY_PX:g} px); rectify the images first",
                               UnrectifiedPairWarning, stacklevel=2)
-        left, right = self._prepare(left, right)
+        left, right = self._resampled(left, right)
         if odometry is not None:
             self._pose = _pose(odometry)
         g = np.asarray(goal, dtype=np.float64).reshape(-1)
