@@ -13,6 +13,7 @@ import pytest
 import torch
 
 import stereonav
+from stereonav.constants import GOAL, LEFT, RIGHT
 from stereonav.errors import CalibrationError, StereoNavError
 from stereonav.geometry.camera import CameraSpec
 from stereonav.pipeline.calibration import StereoCalibration, load_calibration
@@ -215,14 +216,14 @@ class _Recorder:
 
     def act(self, obs, info):
         action = self.agent.act(obs, info)
-        self.steps.append((obs[stereonav.constants.LEFT], obs[stereonav.constants.RIGHT],
-                           np.asarray(info["pose"], np.float64), action))
+        self.steps.append((obs[LEFT], obs[RIGHT], np.asarray(info["pose"], np.float64), obs[GOAL], action))
         return action
 
 
 @pytest.fixture(scope="module")
 def exported_episode(tmp_path_factory):
-    """A short episode of the shipped SNN in apartment_0, exported as a drive folder."""
+    """A short episode of the shipped SNN in apartment_0, exported as a drive folder: its second
+    fixed episode, where the robot drives forward and turns (the first only turns on the spot)."""
     import cv2
 
     from stereonav.envs import PointNavEnv
@@ -232,9 +233,9 @@ def exported_episode(tmp_path_factory):
     from stereonav.pipeline.agents import make_agent
 
     agent = _Recorder(make_agent("snn"))  # the Navigator builds its agent the same way
-    env = PointNavEnv(scene="apartment_0", camera=agent.agent.camera, max_steps=6)
+    env = PointNavEnv(scene="apartment_0", camera=agent.agent.camera, max_steps=8)
     try:
-        episode = episodes_for_scene("apartment_0", 1)[0]
+        episode = episodes_for_scene("apartment_0", 2)[1]
         run_episode(env, agent, episode)
         cam = env.camera
     finally:
@@ -243,10 +244,10 @@ def exported_episode(tmp_path_factory):
     pairs = root / "pairs"
     (pairs / "left").mkdir(parents=True)
     (pairs / "right").mkdir()
-    poses = np.stack([pose for *_, pose, _ in agent.steps])
+    poses = np.stack([step[2] for step in agent.steps])
     odo = odometry_from_poses(poses)
     lines = ["frame,x,y,yaw"]
-    for i, (left, right, _, _) in enumerate(agent.steps):
+    for i, (left, right, *_) in enumerate(agent.steps):
         cv2.imwrite(str(pairs / "left" / f"{i:06d}.png"), cv2.cvtColor(left, cv2.COLOR_RGB2BGR))
         cv2.imwrite(str(pairs / "right" / f"{i:06d}.png"), cv2.cvtColor(right, cv2.COLOR_RGB2BGR))
         lines.append(f"{i:06d}," + ",".join(repr(float(v)) for v in odo[i]))
@@ -254,7 +255,12 @@ def exported_episode(tmp_path_factory):
     calib = StereoCalibration(cam.width, cam.height, cam.fx, cam.fy, cam.cx, cam.cy, cam.baseline)
     _write(root / "camera.yaml", calib.to_yaml())
     goal = world_to_robot(episode.start, [episode.goal[:2]])[0]
-    actions = np.stack([a for *_, a in agent.steps])
+    actions = np.stack([step[4] for step in agent.steps])
+    # the Navigator's point goal, from the odometry and the goal in the start frame, is the env's
+    from stereonav.geometry.frames import goal_in_robot_frame
+
+    for pose, step in zip(odo, agent.steps):
+        np.testing.assert_allclose(goal_in_robot_frame(pose, goal), step[3], atol=1e-5)
     return root, pairs, goal, actions
 
 
@@ -262,7 +268,7 @@ def test_drive_reproduces_a_simulated_episode(exported_episode, capsys):
     from stereonav.cli.main import main
 
     root, pairs, goal, actions = exported_episode
-    assert len(actions) >= 2
+    assert len(actions) >= 4 and np.ptp(actions, axis=0).max() > 0  # the actions change along the episode
     out = root / "out"
     assert main(["drive", "--pairs", str(pairs), "--calib", str(root / "camera.yaml"),
                  "--goal", repr(float(goal[0])), repr(float(goal[1])), "--out", str(out)]) == 0

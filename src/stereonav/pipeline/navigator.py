@@ -56,7 +56,7 @@ def rectification_offset(left: np.ndarray, right: np.ndarray, n_features: int = 
     """
     import cv2
 
-    orb = cv2.ORB_create(nfeatures=n_features)
+    orb = cv2.ORB.create(nfeatures=n_features)
     gray = [cv2.cvtColor(np.ascontiguousarray(img), cv2.COLOR_RGB2GRAY) for img in (left, right)]
     kl, dl = orb.detectAndCompute(gray[0], None)
     kr, dr = orb.detectAndCompute(gray[1], None)
