@@ -117,3 +117,17 @@ def test_seeds_add_copies_of_the_cheap_runs_and_a_seed_table(tmp_path):
     assert [e["collision_ended"] for e in row["seeds"]] == [1, 0]
     path = write_seed_table([row], tmp_path / "report")
     assert "| sgbm | 0.75 ± 0.35 | 1.00 ± 0.00 | 0.50 ± 0.71 |" in path.read_text()
+
+
+def test_a_preset_saved_before_a_field_was_added_or_retired_is_the_same_preset():
+    from stereonav.configs import get_preset, to_dict
+    from stereonav.train.run import config_differences
+
+    now = json.loads(json.dumps(to_dict(get_preset("smoke"))))
+    older = json.loads(json.dumps(now))
+    del older["data"]["camera"]  # saved before the camera field existed
+    older["model"]["grid_n"] = 64  # saved while the retired field was written
+    assert config_differences({"preset": older}, {"preset": now}) == []
+    other = json.loads(json.dumps(now))
+    other["train"]["batch_size"] = 99
+    assert config_differences({"preset": other}, {"preset": now}) == ["preset.train.batch_size"]

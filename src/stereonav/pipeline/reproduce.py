@@ -171,10 +171,15 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] | None = None, 
     out.mkdir(parents=True, exist_ok=True)
     state = _state(out)
     resolved = json.loads(json.dumps(to_dict(preset)))  # as saved: tuples become lists
-    if state.get("preset") not in (None, resolved):
-        from stereonav.errors import StereoNavError
+    if state.get("preset") is not None:
+        from stereonav.train.run import config_differences
 
-        raise StereoNavError(f"{out} holds a reproduction with another preset; use a new --out")
+        diffs = config_differences({"preset": state["preset"]}, {"preset": resolved})
+        if diffs:
+            from stereonav.errors import StereoNavError
+
+            raise StereoNavError(f"{out} holds a reproduction with another preset (differs in: {', '.join(diffs)}); "
+                                 "use a new --out")
     state["preset"] = resolved
     if not progress:
         preset = preset.replace(train={"progress": False})

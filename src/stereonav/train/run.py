@@ -43,6 +43,21 @@ _RETIRED = frozenset({"preset.model.grid_n"})
 """Config keys older runs recorded and the code no longer has (the grid size is the run's ``grid``)."""
 
 
+def config_differences(saved: dict, new: dict) -> list[str]:
+    """The dotted keys where two saved configs differ. A field added since ``saved`` was written,
+    at its empty default, and a field retired since (:data:`_RETIRED`) are no difference."""
+
+    def flat(config: dict, prefix: str = "") -> dict:
+        out: dict[str, Any] = {}
+        for k, v in config.items():
+            out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) and v else {f"{prefix}{k}": v})
+        return out
+
+    saved, new = flat(json.loads(json.dumps(saved))), flat(json.loads(json.dumps(new)))
+    return [k for k in sorted(set(saved) | set(new)) if saved.get(k) != new.get(k)
+            and not (k not in saved and new.get(k) in ({}, None)) and k not in _RETIRED]
+
+
 def check_same_run(saved: dict, new: dict) -> None:
     """--resume must continue the same experiment: everything but the volatile entries must match."""
 
@@ -54,16 +69,7 @@ def check_same_run(saved: dict, new: dict) -> None:
             config.get("preset", {}).get("train", {}).pop(key, None)
         return config
 
-    def flat(config: dict, prefix: str = "") -> dict:
-        out: dict[str, Any] = {}
-        for k, v in config.items():
-            out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) and v else {f"{prefix}{k}": v})
-        return out
-
-    saved, new = flat(strip(saved)), flat(strip(new))
-    # a field added since the run was saved, at its empty default, or one retired since, is no difference
-    diffs = [k for k in sorted(set(saved) | set(new)) if saved.get(k) != new.get(k)
-             and not (k not in saved and new.get(k) in ({}, None)) and k not in _RETIRED]
+    diffs = config_differences(strip(saved), strip(new))
     if diffs:
         raise CheckpointError(
             "--resume with a different configuration than the saved run (differs in: "
