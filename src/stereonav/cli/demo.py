@@ -28,6 +28,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-animation", action="store_true", help="skip the GIF (faster)")
     p.add_argument("--frame-stride", type=int, default=3, help="animate every k-th control step")
     p.add_argument("--max-steps", type=int, default=300, help="step limit per demo episode")
+    p.add_argument("--rerun", type=Path, default=None, metavar="FILE.rrd",
+                   help="also log every step to a Rerun recording: images, voxels, map and path, goal, commands "
+                        "(docs/rerun.md; needs pip install -e .[rerun]); open it with `rerun FILE.rrd`")
 
 
 def _voxel_top_view(prob, size: int, hfov_deg: float = 90.0, extent_m: float = 6.4):
@@ -162,10 +165,17 @@ def run(args: argparse.Namespace) -> int:
     from stereonav.sim.scenes import get_scene
     from stereonav.sim.world import World
 
+    logger = None
+    if args.rerun is not None:  # before the model loads: a missing SDK is said at once
+        from stereonav.evaluation.rerun_log import RerunLogger, predicted_voxels
+
+        logger = RerunLogger(args.rerun)
     agent = make_agent(args.method, args.checkpoint)
     assert isinstance(agent, LearnedAgent)  # the demo's methods (snn, gt-grid) are learned
     gt = K.VOXELS in agent.needs  # an agent on ground-truth voxels (simulation only)
     camera = agent.camera
+    if logger is not None:
+        logger.grid, logger.baseline = agent.grid, camera.baseline
     period = float(getattr(agent.robot, "control_period", 0.2))
     args.out.mkdir(parents=True, exist_ok=True)
     world = World(camera, agent.robot)
@@ -188,8 +198,10 @@ def run(args: argparse.Namespace) -> int:
                     mp = _map_view(env.occupancy_map, traj, ep.goal, 2 * camera.height, end=end)
                     return _compose(obs[K.LEFT], vox, mp, caption)
 
-                def capture(step, obs, info, traj, scene=scene, ep=ep, last=last):
+                def capture(step, obs, info, traj, scene=scene, ep=ep, last=last, env=env):
                     last.update(step=step, obs=obs)
+                    if logger is not None:
+                        logger.sim_step(step, obs, info, env, None if gt else predicted_voxels(agent, obs))
                     if args.no_animation or step % args.frame_stride:
                         return
                     caption = (f"{scene} ep {ep.episode_id}  step {step}  d={info['distance_to_goal']:.2f} m"
@@ -197,9 +209,14 @@ def run(args: argparse.Namespace) -> int:
                     frames.append(frame(step, obs, traj, caption))
                     durations.append(period * args.frame_stride)
 
-                rec = run_episode(env, agent, ep, on_step=capture)
+                if logger is not None:
+                    logger.new_episode(f"{scene} episode {ep.episode_id}")
+                rec = run_episode(env, agent, ep, on_step=capture,
+                                  on_action=None if logger is None else lambda step, action: logger.command(action))
                 outcome = episode_outcome(rec, args.max_steps)
                 rec.update(method=args.method, split=get_scene(scene).split, outcome=outcome)
+                if logger is not None:
+                    logger.text(f"{scene} episode {ep.episode_id}: {outcome}")
                 records.append(rec)
                 if not args.no_animation and last:  # the end, held, with why it ended
                     caption = f"{scene} ep {ep.episode_id}  END: {outcome}  NE {rec['navigation_error']:.2f} m"
@@ -213,11 +230,14 @@ def run(args: argparse.Namespace) -> int:
                                     args.out / f"trajectories_{scene}.png", occupancy_map=env.occupancy_map)
     finally:
         world.close()
+        if logger is not None:
+            logger.close()
     summary = summarize(records)
     print()
     print(format_summary(summary))
     (args.out / "episodes.jsonl").write_text("".join(json.dumps(r) + "\n" for r in records))
     if frames:
         write_gif(args.out / "demo.gif", frames, durations)
-    print(f"\nwrote {args.out}/: trajectories_<scene>.png" + (", demo.gif" if frames else "") + ", episodes.jsonl")
+    print(f"\nwrote {args.out}/: trajectories_<scene>.png" + (", demo.gif" if frames else "") + ", episodes.jsonl"
+          + (f"; and {args.rerun} (open it with: rerun {args.rerun})" if args.rerun is not None else ""))
     return 0

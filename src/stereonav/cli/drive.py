@@ -33,6 +33,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="write DIR/actions.csv (frame,v,omega); without it the actions are printed")
     p.add_argument("--runtime", choices=RUNTIMES, default="torch", help="how the network runs")
+    p.add_argument("--rerun", type=Path, default=None, metavar="FILE.rrd",
+                   help="also log every pair to a Rerun recording: images, predicted voxels, the odometry path, the "
+                        "goal, the commands (docs/rerun.md; needs pip install -e .[rerun])")
 
 
 def find_pairs(folder: Path) -> list[tuple[str, Path, Path]]:
@@ -104,6 +107,11 @@ def run(args: argparse.Namespace) -> int:
     from stereonav.pipeline.calibration import load_calibration
     from stereonav.pipeline.navigator import Navigator
 
+    logger = None
+    if args.rerun is not None:  # before the model loads: a missing SDK is said at once
+        from stereonav.evaluation.rerun_log import import_rerun
+
+        import_rerun()
     pairs = find_pairs(args.pairs)
     calibration = load_calibration(args.calib)
     odo_path = args.pairs / ODOMETRY_FILE
@@ -112,7 +120,14 @@ def run(args: argparse.Namespace) -> int:
         print(f"stereonav drive: no {ODOMETRY_FILE} in {args.pairs}: the robot is taken as standing still "
               "at the start pose", file=sys.stderr)
     nav = Navigator.from_checkpoint(args.checkpoint, calibration=calibration, runtime=args.runtime)
-    nav.reset(_odometry_for(odometry, pairs[0][0], odo_path) if odometry is not None else (0.0, 0.0, 0.0))
+    start = _odometry_for(odometry, pairs[0][0], odo_path) if odometry is not None else (0.0, 0.0, 0.0)
+    nav.reset(start)
+    if args.rerun is not None:
+        from stereonav.evaluation.rerun_log import RerunLogger
+
+        logger = RerunLogger(args.rerun, grid=getattr(nav.agent, "grid", None), baseline=nav.camera.baseline)
+        logger.text(f"stereonav drive: {len(pairs)} pairs from {args.pairs}, {nav.method} on {args.runtime}")
+    last_pose = start
 
     def read(path: Path):
         img = cv2.imread(str(path), cv2.IMREAD_COLOR)
@@ -121,13 +136,24 @@ def run(args: argparse.Namespace) -> int:
         return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
 
     rows, times = [], []
-    for frame, left_path, right_path in pairs:
-        pose = _odometry_for(odometry, frame, odo_path) if odometry is not None else None
-        left, right = read(left_path), read(right_path)
-        t0 = time.perf_counter()
-        v, omega = nav.step(left, right, tuple(args.goal), odometry=pose)
-        times.append(time.perf_counter() - t0)
-        rows.append(f"{frame},{v:.9g},{omega:.9g}")
+    try:
+        for frame, left_path, right_path in pairs:
+            pose = _odometry_for(odometry, frame, odo_path) if odometry is not None else None
+            left, right = read(left_path), read(right_path)
+            t0 = time.perf_counter()
+            v, omega = nav.step(left, right, tuple(args.goal), odometry=pose)
+            times.append(time.perf_counter() - t0)
+            rows.append(f"{frame},{v:.9g},{omega:.9g}")
+            if logger is not None:  # after the timing: the voxels are computed for the log only
+                last_pose = pose if pose is not None else last_pose
+                logger.advance()
+                logger.images(left, right)
+                logger.voxels(nav.last_voxels, "predicted")
+                logger.pose(last_pose, tuple(args.goal))
+                logger.command((v, omega))
+    finally:
+        if logger is not None:
+            logger.close()
     lines = ["frame,v,omega", *rows]
     if args.out is None:
         print("\n".join(lines))

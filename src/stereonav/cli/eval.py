@@ -48,6 +48,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--odometry-noise", nargs=2, type=float, default=None, metavar=("SIGMA_T", "SIGMA_R"),
                    help="wheel-odometry drift for the agents that map with odometry (planner, waypoint-guided "
                         "policies): σ_t metres per metre driven, σ_r radians per radian turned (default: exact)")
+    p.add_argument("--rerun", type=Path, default=None, metavar="FILE.rrd",
+                   help="also log each step to a Rerun recording: images, voxels, map and path, goal, commands "
+                        "(docs/rerun.md; needs pip install -e .[rerun])")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object on stdout, nothing else")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -60,6 +63,10 @@ def run(args: argparse.Namespace) -> int:
     from stereonav.pipeline.agents import make_agent
 
     preset = resolve_preset(args.preset, args.set)
+    if args.rerun is not None:  # before the model loads: a missing SDK is said at once
+        from stereonav.evaluation.rerun_log import import_rerun
+
+        import_rerun()
     if args.episodes_per_scene is None:
         args.episodes_per_scene = preset.eval.episodes_per_scene
     if args.max_steps is None:
@@ -90,11 +97,34 @@ def run(args: argparse.Namespace) -> int:
     row = args.method
     if spec.perceptions:  # one report row per voxel source: planner-gt, planner-sgbm, ...
         row = f"{args.method}-{args.perception or spec.perceptions[0]}"
-    records = evaluate(
-        lambda: agent, row, scenes, args.episodes_per_scene, args.out, camera=camera,
-        progress=not args.no_progress and not args.json,
-        end_on_collision=args.collisions == "end", max_steps=args.max_steps, episode_set=args.episode_set,
-    )
+    hooks: dict = {}
+    logger = None
+    if args.rerun is not None:
+        from stereonav.evaluation.rerun_log import RerunLogger, predicted_voxels
+
+        logger = RerunLogger(args.rerun, grid=getattr(agent, "grid", None), baseline=camera.baseline)
+        current: dict = {}
+
+        def on_episode(env, ep):
+            current["env"] = env
+            logger.new_episode(f"{ep.scene} episode {ep.episode_id}")
+
+        hooks = dict(
+            on_episode=on_episode,
+            on_step=lambda step, obs, info, traj: logger.sim_step(step, obs, info, current["env"],
+                                                                  predicted_voxels(agent, obs)),
+            on_action=lambda step, action: logger.command(action),
+        )
+    try:
+        records = evaluate(
+            lambda: agent, row, scenes, args.episodes_per_scene, args.out, camera=camera,
+            progress=not args.no_progress and not args.json,
+            end_on_collision=args.collisions == "end", max_steps=args.max_steps, episode_set=args.episode_set,
+            **hooks,
+        )
+    finally:
+        if logger is not None:
+            logger.close()
     records = [r for r in records if r["scene"] in scenes]
     summary = summarize(records)
     summary["method"] = row
@@ -114,5 +144,6 @@ def run(args: argparse.Namespace) -> int:
         sys.stdout.write("\n")
     else:
         print(format_summary(summary))
-        print(f"\nwrote {args.out / 'episodes.jsonl'} and {args.out / 'summary.json'}")
+        print(f"\nwrote {args.out / 'episodes.jsonl'} and {args.out / 'summary.json'}"
+              + (f" and {args.rerun} (rerun {args.rerun})" if args.rerun is not None else ""))
     return 0

@@ -66,8 +66,10 @@ def _rewrite_clean(path: Path, records: list[dict]) -> None:
 
 
 def run_episode(env, agent: Agent, episode, record_trajectory: bool = True,
-                on_step: Callable[[int, dict, dict, list], None] | None = None) -> dict:
-    """One episode; ``on_step(step, obs, info, trajectory)`` is called before each action (e.g. the demo's frames)."""
+                on_step: Callable[[int, dict, dict, list], None] | None = None,
+                on_action: Callable[[int, np.ndarray], None] | None = None) -> dict:
+    """One episode; ``on_step(step, obs, info, trajectory)`` is called before each action (e.g. the demo's frames),
+    ``on_action(step, action)`` with the action the agent chose at that step (e.g. the Rerun log's commands)."""
     t0 = time.perf_counter()
     obs, info = env.reset(options={"episode": episode})
     reset_info = dict(info)
@@ -80,6 +82,8 @@ def run_episode(env, agent: Agent, episode, record_trajectory: bool = True,
         if on_step is not None:
             on_step(step, obs, info, trajectory)
         action = agent.act(obs, info)
+        if on_action is not None:
+            on_action(step, action)
         step += 1
         obs, _, terminated, truncated, info = env.step(action)
         if record_trajectory:
@@ -115,6 +119,9 @@ def evaluate(
     max_steps: int = 500,
     episode_set: str = "test",
     camera: CameraSpec | None = None,
+    on_step: Callable[[int, dict, dict, list], None] | None = None,
+    on_action: Callable[[int, np.ndarray], None] | None = None,
+    on_episode: Callable[[object, Episode], None] | None = None,
 ) -> list[dict]:
     """Evaluate and return all records (old and new) of ``out_dir/episodes.jsonl``.
 
@@ -124,6 +131,9 @@ def evaluate(
 
     ``episode_set``: ``test`` = the fixed episodes of each scene; ``val`` = validation episodes
     sampled from their own stream (:func:`~stereonav.envs.episodes.validation_episodes_for_scene`).
+
+    ``on_episode(env, episode)`` is called before each episode run here, ``on_step`` and ``on_action``
+    are :func:`run_episode`'s (e.g. the Rerun log of ``eval --rerun``); none by default.
     """
     from tqdm import tqdm
 
@@ -183,7 +193,9 @@ def evaluate(
                         max_steps=max_steps,
                         world=world,
                     )
-                rec = run_episode(envs[scene], agent, ep)
+                if on_episode is not None:
+                    on_episode(envs[scene], ep)
+                rec = run_episode(envs[scene], agent, ep, on_step=on_step, on_action=on_action)
                 rec["method"] = method
                 rec.update(rules)
                 rec["split"] = get_scene(scene).split
