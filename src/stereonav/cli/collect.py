@@ -19,6 +19,12 @@ def configure(p: argparse.ArgumentParser) -> None:
                    help="episodes 0..N-1 of every scene (default: the preset's)")
     p.add_argument("--out", required=True, help="dataset directory (created; with --resume, continued)")
     p.add_argument("--workers", type=int, default=2, metavar="K", help="worker processes, each with its own renderer")
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="'local': a process pool of --workers (default); 'ray': one Ray task per episode, on a "
+                        "local Ray instance of --workers CPUs or the cluster at --ray-address (pip install -e .[ray]; "
+                        "docs/scale.md)")
+    p.add_argument("--ray-address", default=None, metavar="auto|HOST:PORT",
+                   help="--backend ray: connect to this running Ray cluster (its nodes must share --out)")
     p.add_argument("--resume", action="store_true", help="continue a dataset: write only the missing episode ids")
     p.add_argument("--resolution", type=int, nargs=2, default=None, metavar=("W", "H"),
                    help="image size (default: the preset's)")
@@ -75,6 +81,10 @@ def run(args: argparse.Namespace) -> int:
     from stereonav.geometry.camera import CameraSpec
     from stereonav.pipeline.collect import CollectConfig, collect, resolve_scenes
 
+    if args.ray_address is not None and args.backend != "ray":
+        print("stereonav collect: error: --ray-address is for --backend ray", file=sys.stderr)
+        return 2
+
     preset = resolve_preset(args.preset, args.set)
     scenes = resolve_scenes(args.scenes, allow_novel=args.allow_novel)
     inherited = _dataset_settings(args)
@@ -98,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"stereonav collect: error: {exc}", file=sys.stderr)
         return 2
     result = collect(args.out, config, workers=args.workers, resume=args.resume or args.dagger is not None,
-                     progress=not args.no_progress)
+                     progress=not args.no_progress, backend=args.backend, ray_address=args.ray_address)
     summary = result.to_dict()
     if args.json:
         json.dump(summary, sys.stdout, indent=1)

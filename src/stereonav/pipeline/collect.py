@@ -43,6 +43,8 @@ DEMO_STREAM = "demo"
 EVAL_START_EXCLUSION = 0.5  # metres: no demonstration starts this close to an evaluation start ...
 EVAL_GOAL_EXCLUSION = 1.0  # ... whose goal is this close to the demonstration's goal
 MAX_ATTEMPTS = 8  # start/goal draws per episode before giving up (the expert failed each time)
+BACKENDS = ("local", "ray")
+"""Collection engines: the local process pool, or Ray tasks (docs/scale.md)."""
 
 
 DAGGER_INDEX_STRIDE = 1000
@@ -573,9 +575,22 @@ def collect(
     resume: bool = False,
     progress: bool = True,
     on_episode: Callable[[dict], None] | None = None,
+    backend: str = "local",
+    ray_address: str | None = None,
 ) -> CollectResult:
-    """Collect the missing episodes ``0..episodes_per_scene-1`` of every scene into ``out``."""
+    """Collect the missing episodes ``0..episodes_per_scene-1`` of every scene into ``out``.
+
+    ``backend`` ``local`` runs a process pool of ``workers``; ``ray`` runs one Ray task per episode
+    (``pipeline/ray_backend.py``, docs/scale.md) on a local Ray instance of ``workers`` CPUs, or on
+    the cluster at ``ray_address`` (``auto`` or ``HOST:PORT``) whose nodes share ``out``.
+    """
     out = Path(out)
+    if backend not in BACKENDS:
+        raise ConfigError(f"--backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    if backend == "ray":
+        from stereonav.pipeline.ray_backend import import_ray
+
+        import_ray()  # the clear error before anything is written
     if workers < 1:
         raise ConfigError(f"--workers must be at least 1, got {workers}")
     if config.episodes_per_scene < 1:
@@ -614,7 +629,11 @@ def collect(
     result = CollectResult(out=str(out), skipped_existing=len(existing), removed_tmp=removed)
     t0 = time.perf_counter()
     try:
-        if tasks:
+        if tasks and backend == "ray":
+            from stereonav.pipeline.ray_backend import run_ray
+
+            run_ray(out, config, tasks, workers, ray_address, progress, result, on_episode)
+        elif tasks:
             _run_pool(out, config, tasks, workers, progress, result, on_episode)
     finally:  # also after Ctrl-C: the listing matches the whole episodes on disk
         result.seconds = time.perf_counter() - t0
