@@ -41,14 +41,19 @@ def _same(a, b) -> bool:
     return bool(a == b)
 
 
-def test_ray_tasks_write_the_episodes_the_local_pool_writes(tmp_path):
+@pytest.fixture(scope="module")
+def local_ray():
+    """One local Ray instance of 2 CPUs for the equivalence tests (started here, so collect leaves it running)."""
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield
+    ray.shutdown()
+
+
+def test_ray_tasks_write_the_episodes_the_local_pool_writes(tmp_path, local_ray):
     config = CollectConfig(**SMOKE)
     local = collect(tmp_path / "local", config, workers=2, progress=False)
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
-    try:
-        remote = collect(tmp_path / "ray", config, workers=2, progress=False, backend="ray")
-    finally:
-        ray.shutdown()
+    remote = collect(tmp_path / "ray", config, workers=2, progress=False, backend="ray")
+    assert ray.is_initialized()  # not shut down: collect did not start it
     assert local.written == remote.written == 2 and local.frames == remote.frames
     names = sorted(p.name for p in episode_files(tmp_path / "local"))
     assert names == sorted(p.name for p in episode_files(tmp_path / "ray"))
@@ -110,3 +115,33 @@ def test_killed_ray_collection_resumes_to_whole_unique_episodes(tmp_path):
     keys = [e.key for e in scan_episodes(out)]
     assert len(keys) == len(set(keys)) == 4 and set(keys) == {f"apartment_0/{S.episode_id(i)}" for i in range(4)}
     assert killed_with <= {p.name for p in episode_files(out)}
+
+
+def test_eval_backend_ray_gives_the_records_of_the_local_run(tmp_path, local_ray):
+    from stereonav.cli.main import main
+
+    args = ["eval", "--method", "planner", "--perception", "gt", "--scenes", "apartment_5", "--episodes-per-scene", "2",
+            "--max-steps", "40", "--resolution", "96", "54", "--no-progress", "--json"]
+    assert main([*args, "--out", str(tmp_path / "local")]) == 0
+    assert main([*args, "--out", str(tmp_path / "ray"), "--backend", "ray"]) == 0
+    runs = [[json.loads(line) for line in (tmp_path / d / "episodes.jsonl").read_text().splitlines()]
+            for d in ("local", "ray")]
+    assert [r["episode_id"] for r in runs[0]] == [r["episode_id"] for r in runs[1]] and len(runs[0]) == 2
+    for a, b in zip(*runs):
+        a.pop("wall_time"), b.pop("wall_time")
+        assert a == b
+    summaries = [json.loads((tmp_path / d / "summary.json").read_text()) for d in ("local", "ray")]
+    for s in summaries:
+        s.pop("wall_time", None)
+        s.get("aggregate", {}).pop("wall_time", None)
+    assert {k: v for k, v in summaries[0].items() if "time" not in k} == \
+        {k: v for k, v in summaries[1].items() if "time" not in k}
+
+
+def test_missing_ray_is_one_clear_error(monkeypatch, tmp_path):
+    from stereonav.errors import ConfigError
+
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray raises ImportError
+    with pytest.raises(ConfigError, match=r"pip install -e \.\[ray\]"):
+        collect(tmp_path / "x", CollectConfig(**SMOKE), backend="ray")
+    assert not (tmp_path / "x").exists()  # nothing written

@@ -51,6 +51,13 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rerun", type=Path, default=None, metavar="FILE.rrd",
                    help="also log each step to a Rerun recording: images, voxels, map and path, goal, commands "
                         "(docs/rerun.md; needs pip install -e .[rerun])")
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="'local': episodes one after another in this process (default); 'ray': one Ray task per "
+                        "episode, on a local Ray instance of --workers CPUs or the cluster at --ray-address, the "
+                        "records appended here in order (pip install -e .[ray]; docs/scale.md)")
+    p.add_argument("--workers", type=int, default=2, metavar="K", help="--backend ray: CPUs of the local Ray instance")
+    p.add_argument("--ray-address", default=None, metavar="auto|HOST:PORT",
+                   help="--backend ray: connect to this running Ray cluster")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object on stdout, nothing else")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -63,6 +70,16 @@ def run(args: argparse.Namespace) -> int:
     from stereonav.pipeline.agents import make_agent
 
     preset = resolve_preset(args.preset, args.set)
+    if args.backend == "ray":
+        if args.rerun is not None:
+            raise StereoNavError("--rerun records in this process: use it with --backend local")
+        if args.workers < 1:
+            raise StereoNavError(f"--workers must be at least 1, got {args.workers}")
+        from stereonav.pipeline.ray_backend import import_ray
+
+        import_ray()  # a missing Ray is said at once
+    elif args.ray_address is not None:
+        raise StereoNavError("--ray-address is for --backend ray")
     if args.rerun is not None:  # before the model loads: a missing SDK is said at once
         from stereonav.evaluation.rerun_log import import_rerun
 
@@ -116,12 +133,29 @@ def run(args: argparse.Namespace) -> int:
             on_action=lambda step, action: logger.command(action),
         )
     try:
-        records = evaluate(
-            lambda: agent, row, scenes, args.episodes_per_scene, args.out, camera=camera,
-            progress=not args.no_progress and not args.json,
-            end_on_collision=args.collisions == "end", max_steps=args.max_steps, episode_set=args.episode_set,
-            **hooks,
-        )
+        if args.backend == "ray":
+            from stereonav.evaluation.runner import eval_camera
+            from stereonav.pipeline.ray_backend import evaluate_ray
+
+            eval_camera(agent, row, camera, None)  # the check evaluate() makes, before any task starts
+            # each Ray worker builds the agent the same way (make_agent's arguments travel, not the agent)
+            agent_args = dict(method=args.method, checkpoint=None if args.checkpoint is None else str(args.checkpoint),
+                              camera=CameraSpec(*args.resolution) if args.resolution else None,
+                              perception=args.perception,
+                              odometry_noise=tuple(args.odometry_noise) if args.odometry_noise else None,
+                              runtime=args.runtime)
+            records = evaluate_ray(agent_args, row, scenes, args.episodes_per_scene, args.out, camera,
+                                   workers=args.workers, address=args.ray_address,
+                                   progress=not args.no_progress and not args.json,
+                                   end_on_collision=args.collisions == "end", max_steps=args.max_steps,
+                                   episode_set=args.episode_set)
+        else:
+            records = evaluate(
+                lambda: agent, row, scenes, args.episodes_per_scene, args.out, camera=camera,
+                progress=not args.no_progress and not args.json,
+                end_on_collision=args.collisions == "end", max_steps=args.max_steps, episode_set=args.episode_set,
+                **hooks,
+            )
     finally:
         if logger is not None:
             logger.close()

@@ -137,10 +137,42 @@ def evaluate(
     """
     from tqdm import tqdm
 
-    from stereonav.envs import PointNavEnv
-    from stereonav.envs.episodes import EPISODE_SETS, episodes_for_scene, validation_episodes_for_scene
-    from stereonav.sim.scenes import get_scene
     from stereonav.sim.world import World
+
+    path, records, done, rules = open_records(out_dir, end_on_collision, max_steps, episode_set)
+    agent = make_agent()
+    needs = set(agent.needs)
+    camera = eval_camera(agent, method, camera, resolution)
+    from stereonav.geometry.robot import RobotSpec
+
+    world = World(camera, RobotSpec())
+    plan = plan_episodes(scenes, episodes_per_scene, episode_set, world, done)
+    bar = tqdm(total=len(plan), desc=f"eval {method}", unit="ep", disable=not progress, dynamic_ncols=True)
+    envs: dict[str, object] = {}
+    try:
+        with open(path, "a") as f:
+            for scene, ep in plan:
+                if scene not in envs:
+                    envs[scene] = make_eval_env(scene, camera, needs, end_on_collision, max_steps, world)
+                if on_episode is not None:
+                    on_episode(envs[scene], ep)
+                rec = run_episode(envs[scene], agent, ep, on_step=on_step, on_action=on_action)
+                append_record(f, finish_record(rec, method, rules))
+                records.append(rec)
+                sr = np.mean([r["success"] for r in records])
+                bar.set_postfix(scene=scene, SR=f"{sr:.2f}")
+                bar.update(1)
+    finally:
+        bar.close()
+        world.close()
+    return records
+
+
+def open_records(out_dir: Path, end_on_collision: bool, max_steps: int,
+                 episode_set: str) -> tuple[Path, list[dict], set[tuple[str, str]], dict]:
+    """``out_dir/episodes.jsonl`` cleaned of a torn last line: (path, records, done pairs, the episode rules),
+    refusing a file made under other rules."""
+    from stereonav.envs.episodes import EPISODE_SETS
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -158,9 +190,12 @@ def evaluate(
             from stereonav.errors import StereoNavError
 
             raise StereoNavError(f"{path} holds episodes run with {old}, not {rules}; use another --out")
+    return path, records, done, rules
 
-    agent = make_agent()
-    needs = set(agent.needs)
+
+def eval_camera(agent: Agent, method: str, camera: CameraSpec | None,
+                resolution: tuple[int, int] | None) -> CameraSpec:
+    """What the world renders with (see :func:`evaluate`); an agent built for another camera is refused."""
     if camera is None:
         camera = CameraSpec(*resolution) if resolution is not None else (agent.camera or CameraSpec())
     if agent.camera is not None and agent.camera != camera:
@@ -168,9 +203,14 @@ def evaluate(
 
         raise StereoNavError(f"the {method} agent was built for camera {agent.camera}, the evaluation renders "
                              f"with {camera}")
-    from stereonav.geometry.robot import RobotSpec
+    return camera
 
-    world = World(camera, RobotSpec())
+
+def plan_episodes(scenes: list[str], episodes_per_scene: int, episode_set: str, world,
+                  done: set[tuple[str, str]]) -> list[tuple[str, Episode]]:
+    """The (scene, episode) pairs still to run, in order."""
+    from stereonav.envs.episodes import episodes_for_scene, validation_episodes_for_scene
+
     plan: list[tuple[str, Episode]] = []
     for scene in scenes:
         if episode_set == "val":
@@ -178,35 +218,29 @@ def evaluate(
         else:
             eps = episodes_for_scene(scene, episodes_per_scene, world=world)
         plan.extend((scene, ep) for ep in eps if (scene, ep.episode_id) not in done)
-    bar = tqdm(total=len(plan), desc=f"eval {method}", unit="ep", disable=not progress, dynamic_ncols=True)
-    envs: dict[str, object] = {}
-    try:
-        with open(path, "a") as f:
-            for scene, ep in plan:
-                if scene not in envs:
-                    envs[scene] = PointNavEnv(
-                        scene=scene,
-                        camera=camera,
-                        with_depth=K.DEPTH in needs,
-                        with_voxels=K.VOXELS in needs,
-                        end_on_collision=end_on_collision,
-                        max_steps=max_steps,
-                        world=world,
-                    )
-                if on_episode is not None:
-                    on_episode(envs[scene], ep)
-                rec = run_episode(envs[scene], agent, ep, on_step=on_step, on_action=on_action)
-                rec["method"] = method
-                rec.update(rules)
-                rec["split"] = get_scene(scene).split
-                f.write(json.dumps(rec) + "\n")
-                f.flush()
-                os.fsync(f.fileno())
-                records.append(rec)
-                sr = np.mean([r["success"] for r in records])
-                bar.set_postfix(scene=scene, SR=f"{sr:.2f}")
-                bar.update(1)
-    finally:
-        bar.close()
-        world.close()
-    return records
+    return plan
+
+
+def make_eval_env(scene: str, camera: CameraSpec, needs: set[str], end_on_collision: bool, max_steps: int, world):
+    """The evaluation's env of ``scene`` on ``world``."""
+    from stereonav.envs import PointNavEnv
+
+    return PointNavEnv(scene=scene, camera=camera, with_depth=K.DEPTH in needs, with_voxels=K.VOXELS in needs,
+                       end_on_collision=end_on_collision, max_steps=max_steps, world=world)
+
+
+def finish_record(rec: dict, method: str, rules: dict) -> dict:
+    """An episode's record as ``episodes.jsonl`` holds it: with the method, the episode rules and the split."""
+    from stereonav.sim.scenes import get_scene
+
+    rec["method"] = method
+    rec.update(rules)
+    rec["split"] = get_scene(rec["scene"]).split
+    return rec
+
+
+def append_record(f, rec: dict) -> None:
+    """Append one record line to the open ``episodes.jsonl`` and fsync it."""
+    f.write(json.dumps(rec) + "\n")
+    f.flush()
+    os.fsync(f.fileno())

@@ -85,6 +85,20 @@ def ray_episode(out: str, config: dict, scene: str, index: int) -> dict:
     return res
 
 
+def _init_ray(ray: Any, address: str | None, workers: int) -> bool:
+    """Start (``address`` None: a local instance of ``workers`` CPUs) or join Ray, unless it already runs
+    in this process; True when this call did (the caller then shuts it down)."""
+    if ray.is_initialized():
+        return False
+    kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
+    if address is None:
+        kwargs["num_cpus"] = workers
+    else:
+        kwargs["address"] = address
+    ray.init(**kwargs)
+    return True
+
+
 def run_ray(out: Path, config, tasks: list[tuple[str, int]], workers: int, address: str | None,
             show_progress: bool, result, on_episode) -> None:
     """Run ``tasks`` as Ray tasks; fills ``result`` as the local pool does.
@@ -95,15 +109,11 @@ def run_ray(out: Path, config, tasks: list[tuple[str, int]], workers: int, addre
     from tqdm import tqdm
 
     ray = import_ray()
-    started = False
-    if not ray.is_initialized():
-        kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
-        if address is None:
-            kwargs["num_cpus"] = workers
-        else:
-            kwargs["address"] = address
-        ray.init(**kwargs)
-        started = True
+    t_init = time.perf_counter()
+    started = _init_ray(ray, address, workers)
+    # start-up: Ray's own start (a task reports its frames only at its end, so the workers' start-up
+    # is not separated from their episodes)
+    result.startup_seconds = time.perf_counter() - t_init
     task = ray.remote(num_cpus=1, max_retries=0)(ray_episode)
     bar = tqdm(total=len(tasks), unit="ep", desc="collect (ray)", disable=not show_progress, file=sys.stderr,
                dynamic_ncols=True, smoothing=0.1)
@@ -148,3 +158,79 @@ def run_ray(out: Path, config, tasks: list[tuple[str, int]], workers: int, addre
         bar.close()
         if started:
             ray.shutdown()
+
+
+# -- evaluation: one episode a task, records appended by the driver in order ---------------------
+_EVAL: dict[str, Any] = {}
+
+
+def ray_eval_episode(agent_args: dict, camera: dict, end_on_collision: bool, max_steps: int, scene: str,
+                     episode) -> dict:
+    """One Ray task of ``eval --backend ray``: :func:`~stereonav.evaluation.runner.run_episode` with the
+    agent ``make_agent(**agent_args)`` on a world of ``camera`` (both built once per worker)."""
+    from stereonav.evaluation.runner import make_eval_env, run_episode
+    from stereonav.geometry.camera import CameraSpec
+    from stereonav.geometry.robot import RobotSpec
+    from stereonav.pipeline.agents import make_agent
+    from stereonav.sim.world import World
+
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    key = (repr(sorted(agent_args.items())), repr(camera), end_on_collision, max_steps)
+    if _EVAL.get("key") != key:
+        if _EVAL.get("world") is not None:
+            _EVAL["world"].close()
+        spec = CameraSpec.from_dict(camera)
+        _EVAL.clear()
+        _EVAL.update(key=key, agent=make_agent(**agent_args), world=World(spec, RobotSpec()), envs={}, camera=spec)
+    envs = _EVAL["envs"]
+    if scene not in envs:
+        envs[scene] = make_eval_env(scene, _EVAL["camera"], set(_EVAL["agent"].needs), end_on_collision, max_steps,
+                                    _EVAL["world"])
+    return run_episode(envs[scene], _EVAL["agent"], episode)
+
+
+def evaluate_ray(agent_args: dict, method: str, scenes: list[str], episodes_per_scene: int, out_dir: Path,
+                 camera, workers: int = 2, address: str | None = None, progress: bool = True,
+                 end_on_collision: bool = True, max_steps: int = 500, episode_set: str = "test") -> list[dict]:
+    """:func:`~stereonav.evaluation.runner.evaluate` with one Ray task per episode: the same plan, episodes
+    and records (``episodes.jsonl`` appended by the driver in the plan's order, so it resumes the same way)."""
+    from tqdm import tqdm
+
+    from stereonav.evaluation.runner import append_record, finish_record, open_records, plan_episodes
+    from stereonav.geometry.robot import RobotSpec
+    from stereonav.sim.world import World
+
+    ray = import_ray()
+    path, records, done, rules = open_records(out_dir, end_on_collision, max_steps, episode_set)
+    world = World(camera, RobotSpec())
+    try:
+        plan = plan_episodes(scenes, episodes_per_scene, episode_set, world, done)
+    finally:
+        world.close()
+    if not plan:
+        return records
+    started = _init_ray(ray, address, workers)
+    task = ray.remote(num_cpus=1, max_retries=0)(ray_eval_episode)
+    bar = tqdm(total=len(plan), desc=f"eval {method} (ray)", unit="ep", disable=not progress, dynamic_ncols=True)
+    refs: list[Any] = []
+    try:
+        cam = camera.to_dict()
+        refs = [task.remote(agent_args, cam, end_on_collision, max_steps, scene, ep) for scene, ep in plan]
+        with open(path, "a") as f:
+            for ref in refs:  # in the plan's order: a record is appended once those before it are
+                rec = finish_record(ray.get(ref), method, rules)
+                append_record(f, rec)
+                records.append(rec)
+                bar.update(1)
+    except BaseException:
+        for ref in refs:
+            try:
+                ray.cancel(ref, force=True)
+            except Exception:  # noqa: BLE001, S110 - already finished or gone
+                pass
+        raise
+    finally:
+        bar.close()
+        if started:
+            ray.shutdown()
+    return records
