@@ -108,6 +108,8 @@ def run_ray(out: Path, config, tasks: list[tuple[str, int]], workers: int, addre
     """
     from tqdm import tqdm
 
+    from stereonav.pipeline import collect as C
+
     ray = import_ray()
     t_init = time.perf_counter()
     started = _init_ray(ray, address, workers)
@@ -120,44 +122,47 @@ def run_ray(out: Path, config, tasks: list[tuple[str, int]], workers: int, addre
     t0 = time.perf_counter()
     cfg = config.to_dict()
     refs: dict[Any, tuple[str, int]] = {}
-    try:
-        refs = {task.remote(str(out), cfg, scene, i): (scene, i) for scene, i in tasks}
-        pending = list(refs)
-        while pending:
-            done, pending = ray.wait(pending, num_returns=1, timeout=POLL_SECONDS)
-            for ref in done:
+    with C._stop_signals() as stop:
+        try:
+            refs = {task.remote(str(out), cfg, scene, i): (scene, i) for scene, i in tasks}
+            pending = list(refs)
+            while pending:
+                if stop:  # SIGINT / SIGTERM: as the local backend, stop here (the tasks in flight are ended)
+                    raise C.CollectInterrupted(stop[0])
+                done, pending = ray.wait(pending, num_returns=1, timeout=POLL_SECONDS)
+                for ref in done:
+                    try:
+                        res = ray.get(ref)
+                    except Exception as exc:  # noqa: BLE001 - a worker died (killed, out of memory): --resume retries
+                        scene, i = refs[ref]
+                        res = {"key": S.episode_key(scene, S.episode_id(i)), "error": f"the Ray task died: {exc}",
+                               "traceback": ""}
+                    result.stepped_frames += res.get("stepped", 0)
+                    if "error" in res:
+                        result.failures.append(f"{res['key']}: {res['error']}")
+                        print(f"collect: episode {res['key']} failed:\n{res['traceback']}", file=sys.stderr)
+                    else:
+                        result.written += 1
+                        result.frames += res["frames"]
+                        if "success" in res:  # a DAgger rollout
+                            result.rollout_successes = (result.rollout_successes or 0) + int(res["success"])
+                        if on_episode is not None:
+                            on_episode(res)
+                    bar.update(1)
+                    elapsed = time.perf_counter() - t0
+                    if elapsed > 1.0:
+                        bar.set_postfix_str(f"{result.stepped_frames / elapsed:.1f} frames/s, {result.frames} frames kept")
+        except BaseException:
+            for ref in refs:  # Ctrl-C: end the tasks in flight (each leaves at most a .tmp file)
                 try:
-                    res = ray.get(ref)
-                except Exception as exc:  # noqa: BLE001 - a worker died (killed, out of memory): --resume retries
-                    scene, i = refs[ref]
-                    res = {"key": S.episode_key(scene, S.episode_id(i)), "error": f"the Ray task died: {exc}",
-                           "traceback": ""}
-                result.stepped_frames += res.get("stepped", 0)
-                if "error" in res:
-                    result.failures.append(f"{res['key']}: {res['error']}")
-                    print(f"collect: episode {res['key']} failed:\n{res['traceback']}", file=sys.stderr)
-                else:
-                    result.written += 1
-                    result.frames += res["frames"]
-                    if "success" in res:  # a DAgger rollout
-                        result.rollout_successes = (result.rollout_successes or 0) + int(res["success"])
-                    if on_episode is not None:
-                        on_episode(res)
-                bar.update(1)
-                elapsed = time.perf_counter() - t0
-                if elapsed > 1.0:
-                    bar.set_postfix_str(f"{result.stepped_frames / elapsed:.1f} frames/s, {result.frames} frames kept")
-    except BaseException:
-        for ref in refs:  # Ctrl-C: end the tasks in flight (each leaves at most a .tmp file)
-            try:
-                ray.cancel(ref, force=True)
-            except Exception:  # noqa: BLE001, S110 - already finished or gone
-                pass
-        raise
-    finally:
-        bar.close()
-        if started:
-            ray.shutdown()
+                    ray.cancel(ref, force=True)
+                except Exception:  # noqa: BLE001, S110 - already finished or gone
+                    pass
+            raise
+        finally:
+            bar.close()
+            if started:
+                ray.shutdown()
 
 
 # -- evaluation: one episode a task, records appended by the driver in order ---------------------
