@@ -4,7 +4,10 @@ import json
 
 import pytest
 
-from stereonav.pipeline.reproduce import RUNS, _mark, _state
+from stereonav.methods import reproduction_runs
+from stereonav.pipeline.reproduce import _mark, _state
+
+RUNS = reproduction_runs()
 
 
 def test_mark_keeps_stages_another_process_finished(tmp_path):
@@ -88,7 +91,7 @@ def test_bad_thread_and_step_counts_are_refused_before_anything_is_written(tmp_p
 def test_seeds_add_copies_of_the_cheap_runs_and_a_seed_table(tmp_path):
     import json
 
-    from stereonav.pipeline.reproduce import RUNS, seed_table, with_seeds, write_seed_table
+    from stereonav.pipeline.reproduce import seed_table, with_seeds, write_seed_table
 
     runs = with_seeds(RUNS, [0, 1, 2, 1], preset_seed=0)
     names = [r.name for r in runs]

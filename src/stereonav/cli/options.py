@@ -35,9 +35,18 @@ def resolve_preset(name: str, overrides) -> Preset:
         raise ConfigError(f"--set: {exc}") from None
 
 
+def camera_fields() -> tuple[str, ...]:
+    """The ``CameraSpec`` fields ``--camera`` may set (the size has ``--resolution``)."""
+    import dataclasses
+
+    from stereonav.geometry.camera import CameraSpec
+
+    return tuple(f.name for f in dataclasses.fields(CameraSpec) if f.name not in ("width", "height"))
+
+
 def _camera_field(text: str) -> tuple[str, float]:
     key, sep, value = text.partition("=")
-    fields = ("hfov_deg", "baseline", "mount_height", "znear", "zfar")
+    fields = camera_fields()
     if not sep or key.strip() not in fields:
         raise argparse.ArgumentTypeError(f"expected FIELD=VALUE with FIELD one of {', '.join(fields)}, got {text!r}")
     try:

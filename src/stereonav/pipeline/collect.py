@@ -568,6 +568,21 @@ def refresh_split(out: Path) -> dict[str, list[str]]:
     return split
 
 
+def count_episode(result: CollectResult, res: dict, on_episode: Callable[[dict], None] | None) -> None:
+    """Add one finished episode task's outcome (``res``, from :func:`collect_episode`) to ``result``,
+    whichever backend ran it; a failure is reported with its traceback and counted, not raised."""
+    if "error" in res:
+        result.failures.append(f"{res['key']}: {res['error']}")
+        print(f"collect: episode {res['key']} failed:\n{res['traceback']}", file=sys.stderr)
+        return
+    result.written += 1
+    result.frames += res["frames"]
+    if "success" in res:  # a DAgger rollout
+        result.rollout_successes = (result.rollout_successes or 0) + int(res["success"])
+    if on_episode is not None:
+        on_episode(res)
+
+
 def collect(
     out: Path,
     config: CollectConfig,
@@ -728,17 +743,7 @@ def _run_pool(out, config, tasks, workers, show_progress, result, on_episode) ->
                 done, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
                 drain()
                 for fut in done:
-                    res = fut.result()
-                    if "error" in res:
-                        result.failures.append(f"{res['key']}: {res['error']}")
-                        print(f"collect: episode {res['key']} failed:\n{res['traceback']}", file=sys.stderr)
-                    else:
-                        result.written += 1
-                        result.frames += res["frames"]
-                        if "success" in res:  # a DAgger rollout
-                            result.rollout_successes = (result.rollout_successes or 0) + int(res["success"])
-                        if on_episode is not None:
-                            on_episode(res)
+                    count_episode(result, fut.result(), on_episode)
                     bar.update(1)
                 # rate since the workers started producing (start-up excluded), once it means something
                 elapsed = time.perf_counter() - first_frame_at if first_frame_at is not None else 0.0

@@ -85,6 +85,15 @@ def ray_episode(out: str, config: dict, scene: str, index: int) -> dict:
     return res
 
 
+def _cancel_all(ray: Any, refs) -> None:
+    """Cancel every task of ``refs`` (force: their workers end; a task already finished is no error)."""
+    for ref in refs:
+        try:
+            ray.cancel(ref, force=True)
+        except Exception:  # noqa: BLE001, S110 - already finished or gone
+            pass
+
+
 def _init_ray(ray: Any, address: str | None, workers: int) -> bool:
     """Start (``address`` None: a local instance of ``workers`` CPUs) or join Ray, unless it already runs
     in this process; True when this call did (the caller then shuts it down)."""
@@ -138,26 +147,13 @@ def run_ray(out: Path, config, tasks: list[tuple[str, int]], workers: int, addre
                         res = {"key": S.episode_key(scene, S.episode_id(i)), "error": f"the Ray task died: {exc}",
                                "traceback": ""}
                     result.stepped_frames += res.get("stepped", 0)
-                    if "error" in res:
-                        result.failures.append(f"{res['key']}: {res['error']}")
-                        print(f"collect: episode {res['key']} failed:\n{res['traceback']}", file=sys.stderr)
-                    else:
-                        result.written += 1
-                        result.frames += res["frames"]
-                        if "success" in res:  # a DAgger rollout
-                            result.rollout_successes = (result.rollout_successes or 0) + int(res["success"])
-                        if on_episode is not None:
-                            on_episode(res)
+                    C.count_episode(result, res, on_episode)
                     bar.update(1)
                     elapsed = time.perf_counter() - t0
                     if elapsed > 1.0:
                         bar.set_postfix_str(f"{result.stepped_frames / elapsed:.1f} frames/s, {result.frames} frames kept")
         except BaseException:
-            for ref in refs:  # Ctrl-C: end the tasks in flight (each leaves at most a .tmp file)
-                try:
-                    ray.cancel(ref, force=True)
-                except Exception:  # noqa: BLE001, S110 - already finished or gone
-                    pass
+            _cancel_all(ray, refs)  # Ctrl-C: end the tasks in flight (each leaves at most a .tmp file)
             raise
         finally:
             bar.close()
@@ -228,11 +224,7 @@ def evaluate_ray(agent_args: dict, method: str, scenes: list[str], episodes_per_
                 records.append(rec)
                 bar.update(1)
     except BaseException:
-        for ref in refs:
-            try:
-                ray.cancel(ref, force=True)
-            except Exception:  # noqa: BLE001, S110 - already finished or gone
-                pass
+        _cancel_all(ray, refs)
         raise
     finally:
         bar.close()

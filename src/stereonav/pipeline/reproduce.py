@@ -31,14 +31,6 @@ Run = RunSpec
 
 
 
-def __getattr__(name: str):
-    # ``RUNS``: every registered method's runs (``MethodSpec.runs``), main-table runs first; read
-    # from the registry each time, so a method registered later is in it.
-    if name == "RUNS":
-        return reproduction_runs()
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
 def seeded_methods() -> tuple[str, ...]:
     """The methods cheap enough to train with several seeds in a ``cpu`` reproduction (``--seeds``)."""
     return method_names(lambda m: m.seeded)

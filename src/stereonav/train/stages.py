@@ -25,11 +25,6 @@ from stereonav.methods import STAGE_NAMES, get_method, learned_methods
 GRID_SIZES = POLICY_GRID_SIZES
 
 
-def trainable_methods() -> tuple[str, ...]:
-    """Every registered method with a network (:mod:`stereonav.methods`)."""
-    return learned_methods()
-
-
 @dataclass(frozen=True)
 class Stage:
     """One stage of a training plan."""
@@ -87,18 +82,18 @@ def plan_stages(
     """
     spec = get_method(method)
     if not spec.learned:
-        raise ValueError(f"cannot train method {method!r}; trainable: {', '.join(trainable_methods())}")
+        raise ValueError(f"cannot train method {method!r}; trainable: {', '.join(learned_methods())}")
     if grid_n not in GRID_SIZES:
         raise ValueError(f"grid size must be one of {GRID_SIZES}, got {grid_n}")
     if grid_n not in spec.grid_sizes:
         raise ValueError(f"--grid {grid_n} is the grid-size ablation of "
-                         f"{', '.join(m for m in trainable_methods() if grid_n in get_method(m).grid_sizes)}; "
+                         f"{', '.join(m for m in learned_methods() if grid_n in get_method(m).grid_sizes)}; "
                          f"{method!r} has no voxel grid")
     stages = spec.stages
     if not modular:
         if spec.unmodular_stages is None:
             raise ValueError(f"--no-modular is the ablation of "
-                             f"{', '.join(m for m in trainable_methods() if get_method(m).unmodular_stages)} "
+                             f"{', '.join(m for m in learned_methods() if get_method(m).unmodular_stages)} "
                              f"(joint stage only); {method!r} has one recipe")
         stages = tuple(s for s in stages if s.name in spec.unmodular_stages)
     plan = [(s.name, stage_epochs(train, s.epochs)) for s in stages]
