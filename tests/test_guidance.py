@@ -239,3 +239,47 @@ def test_odometry_noise_reaches_the_guide_and_is_refused_where_nothing_maps(tmp_
         make_agent("gt-grid", plain_path, odometry_noise=(0.05, 0.02))
     with pytest.raises(StereoNavError, match=">= 0"):
         make_agent("planner", odometry_noise=(-0.1, 0.0))
+
+
+def test_an_oracle_guide_maps_the_ground_truth_while_the_policy_reads_its_own_voxels(tmp_path):
+    """guide_voxels="ground-truth": the guide's map is exactly a ground-truth PathGuide's on the same steps."""
+    from stereonav.envs import PointNavEnv
+    from stereonav.envs.episodes import load_episodes
+    from stereonav.errors import StereoNavError
+    from stereonav.expert.guidance import make_path_guide
+    from stereonav.geometry.camera import CameraSpec
+    from stereonav.pipeline.agents import make_agent
+    from stereonav.policy.agent import LearnedAgent
+    from stereonav.policy.checkpoint import save_checkpoint
+    from stereonav.policy.factory import build_model
+
+    cam = CameraSpec(96, 54)
+    model = build_model("sgbm", camera=cam, guidance="waypoint", norm="layer")
+    agent = LearnedAgent(model, cam, model.config.grid, guide_voxels="ground-truth")
+    assert K.VOXELS in agent.needs and K.VOXELS not in LearnedAgent(model, cam, model.config.grid).needs
+    shadow = make_path_guide(None, "gt", cam, model.config.grid)
+    env = PointNavEnv("apartment_0", resolution=cam.resolution, max_steps=4, with_voxels=True)
+    try:
+        obs, info = env.reset(options={"episode": load_episodes("apartment_0")[0]})
+        agent.reset(info)
+        shadow.reset(info)
+        for _ in range(4):
+            agent.act(obs, info)
+            shadow.waypoint(obs, info, voxels=np.asarray(obs[K.VOXELS]))
+            obs, _, terminated, truncated, info = env.step(np.array([0.3, 0.4], dtype=np.float32))
+            if terminated or truncated:
+                break
+        assert shadow.map.hits.sum() > 0
+        assert np.array_equal(agent._guide.map.hits, shadow.map.hits)
+        assert np.array_equal(agent._guide.map.misses, shadow.map.misses)
+        del obs[K.VOXELS]
+        with pytest.raises(KeyError, match="VOXELS"):
+            agent.act(obs, info)
+    finally:
+        env.close()
+    plain = build_model("sgbm", camera=cam, norm="layer")
+    path = save_checkpoint(tmp_path / "plain.pt", plain, plain.config, "sgbm")
+    with pytest.raises(StereoNavError, match="not waypoint-guided"):
+        make_agent("sgbm", path, guide_voxels="ground-truth")
+    with pytest.raises(StereoNavError, match="guide-voxels"):
+        make_agent("planner", guide_voxels="ground-truth")

@@ -1,4 +1,5 @@
-"""``stereonav bench``: the performance benchmarks (simulator, environment, dataset, models, training)."""
+"""``stereonav bench``: the performance benchmarks (simulator, environment, dataset, models, training,
+the training step's modes, inference runtimes)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import json
 import platform
 import sys
 
-SUITES = ("sim", "env", "dataset", "models", "train", "runtimes")
+SUITES = ("sim", "env", "dataset", "models", "train", "compile", "runtimes")
 DEFAULT_SUITES = ("sim", "env", "dataset")  # the quick ones; models and train take minutes
 
 

@@ -48,6 +48,11 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--odometry-noise", nargs=2, type=float, default=None, metavar=("SIGMA_T", "SIGMA_R"),
                    help="wheel-odometry drift for the agents that map with odometry (planner, waypoint-guided "
                         "policies): σ_t metres per metre driven, σ_r radians per radian turned (default: exact)")
+    p.add_argument("--guide-voxels", choices=("own", "ground-truth"), default="own",
+                   help="waypoint-guided learned agents: what the guide's map is built from; own = the agent's "
+                        "predicted voxels (deployment, the default), ground-truth = the environment's (an oracle "
+                        "ablation: the policy still reads its own perception, so the gap is what the perception "
+                        "costs the guide; docs/models.md)")
     p.add_argument("--rerun", type=Path, default=None, metavar="FILE.rrd",
                    help="also log each step to a Rerun recording: images, voxels, map and path, goal, commands "
                         "(docs/rerun.md; needs pip install -e .[rerun])")
@@ -105,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
     agent = make_agent(args.method, args.checkpoint, CameraSpec(*args.resolution) if args.resolution else None,
                        perception=args.perception,
                        odometry_noise=tuple(args.odometry_noise) if args.odometry_noise else None,
-                       runtime=args.runtime)
+                       runtime=args.runtime, guide_voxels=args.guide_voxels)
     camera = agent.camera or (CameraSpec(*args.resolution) if args.resolution else CameraSpec())
     if args.resolution and tuple(args.resolution) != camera.resolution:
         raise StereoNavError(f"--resolution {args.resolution[0]} {args.resolution[1]}: the {args.method} checkpoint "
@@ -143,7 +148,7 @@ def run(args: argparse.Namespace) -> int:
                               camera=CameraSpec(*args.resolution) if args.resolution else None,
                               perception=args.perception,
                               odometry_noise=tuple(args.odometry_noise) if args.odometry_noise else None,
-                              runtime=args.runtime)
+                              runtime=args.runtime, guide_voxels=args.guide_voxels)
             records = evaluate_ray(agent_args, row, scenes, args.episodes_per_scene, args.out, camera,
                                    workers=args.workers, address=args.ray_address,
                                    progress=not args.no_progress and not args.json,
@@ -172,6 +177,7 @@ def run(args: argparse.Namespace) -> int:
     summary["episode_set"] = args.episode_set
     summary["odometry_noise"] = list(args.odometry_noise) if args.odometry_noise else None
     summary["runtime"] = args.runtime
+    summary["guide_voxels"] = args.guide_voxels
     (args.out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     if args.json:
         json.dump(summary, sys.stdout)

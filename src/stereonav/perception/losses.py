@@ -60,7 +60,7 @@ PERCEPTION_LOSSES = ("iou", "iou+bce")
 def multilevel_iou_loss(
     preds: dict[int, torch.Tensor], voxels: torch.Tensor, weights: dict[int, float] | None = None,
     bce_weight: float = 0.0, bce_pos_weight: float = 10.0,
-) -> tuple[torch.Tensor, dict[str, float]]:
+) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     """Σ_levels w_s · [(1 − IoU(pred_s, G_s)) + λ·BCE_w(pred_s, G_s)], G_s = maxpool_s(GT).
 
     Equal level weights summing to 1 by default: the authors weight their four levels 0.25 each
@@ -72,8 +72,8 @@ def multilevel_iou_loss(
         raise ValueError("no predicted grid levels")
     weights = weights or {s: 1.0 / len(preds) for s in preds}
     total = voxels.new_zeros((), dtype=torch.float32)
-    bce_total = 0.0
-    logs: dict[str, float] = {}
+    bce_total = voxels.new_zeros((), dtype=torch.float32)
+    logs: dict[str, torch.Tensor] = {}
     for size, pred in preds.items():
         target = max_pool_grid(voxels, size)
         iou = soft_iou(pred, target)
@@ -81,9 +81,9 @@ def multilevel_iou_loss(
         if bce_weight > 0:
             bce = weighted_bce(pred, target, bce_pos_weight)
             term = term + bce_weight * bce
-            bce_total += weights[size] * float(bce.detach())
+            bce_total = bce_total + weights[size] * bce.detach()
         total = total + weights[size] * term
-        logs[f"iou_{size}"] = float(iou.detach())
+        logs[f"iou_{size}"] = iou.detach()
     if bce_weight > 0:
         logs["bce"] = bce_total
     return total, logs

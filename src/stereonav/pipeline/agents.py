@@ -38,7 +38,7 @@ under ONNX Runtime or OpenVINO (fp32)."""
 
 def make_agent(method: str, checkpoint: str | Path | None = None, camera: CameraSpec | None = None,
                perception: str | None = None, odometry_noise: tuple[float, float] | None = None,
-               runtime: str = "torch") -> Agent:
+               runtime: str = "torch", guide_voxels: str = "own") -> Agent:
     """The agent of any registered method (:mod:`stereonav.methods`).
 
     ``camera``: the sensor of a method that has no checkpoint to bring its own (the planner on
@@ -49,6 +49,9 @@ def make_agent(method: str, checkpoint: str | Path | None = None, camera: Camera
     ``odometry_noise = (σ_t, σ_r)``: drift of the wheel odometry that the planner and the
     waypoint-guided policies map with (:class:`~stereonav.navigation.planner_agent.WheelOdometry`);
     refused for an agent that uses none.
+
+    ``guide_voxels="ground-truth"``: a waypoint-guided learned agent whose guide maps the
+    environment's ground-truth voxels (:data:`~stereonav.policy.agent.GUIDE_VOXELS`, an oracle ablation).
 
     ``runtime="onnx"`` / ``"openvino"``: ``checkpoint`` is an export directory (``stereonav export``),
     or a checkpoint that is exported first into a temporary directory (:mod:`stereonav.policy.export`).
@@ -66,10 +69,12 @@ def make_agent(method: str, checkpoint: str | Path | None = None, camera: Camera
                              if not spec.perceptions else
                              f"unknown {method} perception {perception!r}; choose from {', '.join(spec.perceptions)}")
     if not spec.learned:
+        if guide_voxels != "own":
+            raise StereoNavError(f"--guide-voxels is for waypoint-guided learned agents, not {method!r}")
         assert spec.agent is not None  # the registry refuses a method with neither
         factory = resolve(spec.agent)
         return factory(checkpoint=checkpoint, camera=camera, perception=perception, odometry_noise=odometry_noise)
-    from stereonav.policy.agent import LearnedAgent
+    from stereonav.policy.agent import GUIDE_VOXELS, LearnedAgent
     from stereonav.policy.checkpoint import load_checkpoint
 
     if runtime not in RUNTIMES:
@@ -87,9 +92,14 @@ def make_agent(method: str, checkpoint: str | Path | None = None, camera: Camera
     if odometry_noise is not None and getattr(model.config, "guidance", "none") != "waypoint":
         raise StereoNavError(f"{path} is not waypoint-guided and maps nothing with odometry: --odometry-noise "
                              "is for the planner and guided policies")
+    if guide_voxels not in GUIDE_VOXELS:
+        raise StereoNavError(f"unknown --guide-voxels {guide_voxels!r}; choose one of {', '.join(GUIDE_VOXELS)}")
+    if guide_voxels != "own" and getattr(model.config, "guidance", "none") != "waypoint":
+        raise StereoNavError(f"{path} is not waypoint-guided: it has no guide to give ground-truth voxels")
     # the ONNX runtimes run the export as it is (fp32); torch gets the optimised copy (bf16 where faster)
     onnx = runtime != "torch"
-    return LearnedAgent(model, optimize=not onnx, bf16=False if onnx else None, odometry_noise=odometry_noise)
+    return LearnedAgent(model, optimize=not onnx, bf16=False if onnx else None, odometry_noise=odometry_noise,
+                        guide_voxels=guide_voxels)
 
 
 def _onnx_model(method: str, path: Path, engine: str = "onnxruntime"):

@@ -75,14 +75,14 @@ def head_loss(head: str, bins: ActionBins, output: torch.Tensor, target: torch.T
     output = output.float()
     if head == "regression":
         mse = F.mse_loss(output, target)
-        return mse, {"mse": float(mse.detach())}
+        return mse, {"mse": mse.detach()}
     labels = bins.encode(target)
     ce = F.cross_entropy(output, labels)
     with torch.no_grad():
         decoded = bins.decode(output)
         mse = F.mse_loss(decoded, target)
         acc = (output.argmax(dim=1) == labels).float().mean()
-    return ce, {"ce": float(ce.detach()), "mse": float(mse), "bin_accuracy": float(acc)}
+    return ce, {"ce": ce.detach(), "mse": mse, "bin_accuracy": acc}
 
 
 def decode(head: str, bins: ActionBins, output: torch.Tensor) -> torch.Tensor:

@@ -32,14 +32,22 @@ if TYPE_CHECKING:
 GUIDE_THRESHOLD = 0.5
 """Occupancy probability above which a predicted voxel goes into the guide's map."""
 
+GUIDE_VOXELS = ("own", "ground-truth")
+"""What a waypoint guide maps: the agent's own voxels (deployment), or the environment's ground-truth
+ones (an oracle ablation: the policy still reads its own perception, so the difference is what the
+perception costs the guide)."""
 
-def _make_guide(method: str, cfg, camera: CameraSpec, grid: GridSpec, odometry_noise=None):
+
+def _make_guide(method: str, cfg, camera: CameraSpec, grid: GridSpec, odometry_noise=None,
+                guide_voxels: str = "own"):
     from stereonav.expert.guidance import make_path_guide
 
     guide = get_method(method).guide
     if guide is None:
         raise ValueError(f"waypoint guidance maps voxels, which {method!r} does not produce; it works for "
                          f"{', '.join(method_names(lambda m: m.guide is not None))}")
+    if guide_voxels == "ground-truth":
+        return make_path_guide(None, "gt", camera, grid, odometry_noise=odometry_noise)
     if not get_method(method).ground_truth_grid and cfg.policy_grid != grid.n:
         raise ValueError(f"waypoint guidance maps the predicted {grid.n}³ voxels; this model's policy reads "
                          f"{cfg.policy_grid}³ (use policy_grid={grid.n})")
@@ -66,8 +74,11 @@ class LearnedAgent:
 
     def __init__(self, model: PolicyRunner, camera: CameraSpec | None = None, grid: GridSpec | None = None,
                  robot: RobotSpec | None = None, bf16: bool | None = None, optimize: bool = True,
-                 compile: bool = False, odometry_noise: tuple[float, float] | None = None):
-        """``camera`` / ``grid``: the environment's, checked against the model's (default: the model's own)."""
+                 compile: bool = False, odometry_noise: tuple[float, float] | None = None,
+                 guide_voxels: str = "own"):
+        """``camera`` / ``grid``: the environment's, checked against the model's (default: the model's own).
+
+        ``guide_voxels``: one of :data:`GUIDE_VOXELS`, what a waypoint-guided agent's guide maps."""
         cfg = model.config
         camera = camera or cfg.camera
         grid = grid or cfg.grid
@@ -97,9 +108,15 @@ class LearnedAgent:
             self._fusion = GridFusion(grid, camera.baseline / 2.0, getattr(cfg, "memory_horizon", None))
         self._start_pose: np.ndarray | None = None
         self.guidance = getattr(cfg, "guidance", "none")
+        if guide_voxels not in GUIDE_VOXELS:
+            raise ValueError(f"guide_voxels must be one of {GUIDE_VOXELS}, got {guide_voxels!r}")
+        if guide_voxels != "own" and self.guidance != "waypoint":
+            raise ValueError(f"{self.method!r} was trained without waypoint guidance: there is no guide to give "
+                             "ground-truth voxels")
+        self.guide_voxels = guide_voxels
         self._guide: PathGuide | None = None
         if self.guidance == "waypoint":
-            self._guide = _make_guide(self.method, cfg, camera, grid, odometry_noise)
+            self._guide = _make_guide(self.method, cfg, camera, grid, odometry_noise, guide_voxels)
         if bf16 is None:
             bf16 = self.spec.bf16 and has_amx_bf16()
         self.bf16 = bool(bf16)
@@ -115,8 +132,10 @@ class LearnedAgent:
 
     @property
     def needs(self) -> tuple[str, ...]:
-        """What the environment must render for it besides the stereo pair (ground-truth voxels for gt-grid)."""
-        return tuple(k for k in self.observes if k not in (LEFT, RIGHT))
+        """What the environment must render for it besides the stereo pair (ground-truth voxels for gt-grid
+        and for an oracle guide)."""
+        extra = (VOXELS,) if self.guide_voxels == "ground-truth" and not self.needs_voxels else ()
+        return tuple(k for k in self.observes if k not in (LEFT, RIGHT)) + extra
 
     @property
     def resolution(self) -> tuple[int, int]:
@@ -127,7 +146,10 @@ class LearnedAgent:
         if info is None or "pose" not in info:
             raise KeyError("a waypoint-guided agent needs info['pose'] every step (wheel odometry)")
         assert self._guide is not None  # called only for a guided agent
-        if self.needs_voxels:
+        if self.needs_voxels or self.guide_voxels == "ground-truth":
+            if VOXELS not in obs:
+                raise KeyError("a guide on ground-truth voxels needs the VOXELS observation (an environment made "
+                               "with with_voxels=True)")
             grid = np.asarray(obs[VOXELS])  # this step's ground truth (the guide fuses it itself)
         else:
             assert voxels is not None  # _make_guide checked that the policy reads the full grid

@@ -135,15 +135,15 @@ class NavModel(nn.Module):
         h_o, _ = self.perceive(batch)
         return self.decide(h_o, batch)
 
-    def policy_loss(self, batch: dict, h_o: torch.Tensor) -> tuple[torch.Tensor, dict[str, float]]:
+    def policy_loss(self, batch: dict, h_o: torch.Tensor) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         pred = self._act(h_o, self.goal(batch))
         target = self.action(batch)
         if pred.shape[0] != target.shape[0]:
             raise ValueError(f"batch sizes differ: {pred.shape[0]} predictions vs {target.shape[0]} actions")
         return head_loss(self.config.head, self.config.action_bins, pred, target)
 
-    def forward(self, batch: dict) -> tuple[torch.Tensor, dict[str, float]]:
+    def forward(self, batch: dict) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """Default: behaviour cloning of the whole network (the ``policy`` stage)."""
         loss, logs = self.policy_loss(batch, self.obstacle_features(batch))
-        logs["loss"] = float(loss.detach())
+        logs["loss"] = loss.detach()
         return loss, logs

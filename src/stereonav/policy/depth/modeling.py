@@ -41,7 +41,7 @@ class DepthBaselineModel(NavModel):
         """(B, H, W) metric depth (eval-mode output of the depth network)."""
         raise NotImplementedError
 
-    def depth_loss(self, batch: dict) -> tuple[torch.Tensor, dict[str, float]]:
+    def depth_loss(self, batch: dict) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         raise NotImplementedError
 
     def gt_depth(self, batch: dict) -> torch.Tensor:
@@ -64,12 +64,12 @@ class DepthBaselineModel(NavModel):
             depth = self.predict_depth(batch)
         return self.encoder(self.depth_image(depth))
 
-    def forward(self, batch: dict) -> tuple[torch.Tensor, dict[str, float]]:
+    def forward(self, batch: dict) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         if self.config.stage == "depth":
             loss, logs = self.depth_loss(batch)
         else:
             loss, logs = self.policy_loss(batch, self.obstacle_features(batch))
-        logs["loss"] = float(loss.detach())
+        logs["loss"] = loss.detach()
         return loss, logs
 
 
@@ -84,11 +84,11 @@ class MonoDepthModel(DepthBaselineModel):
     def predict_depth(self, batch: dict) -> torch.Tensor:
         return self.depth_net(self.image(batch, LEFT))
 
-    def depth_loss(self, batch: dict) -> tuple[torch.Tensor, dict[str, float]]:
+    def depth_loss(self, batch: dict) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         gt = self.gt_depth(batch)
         pred = self.predict_depth(batch)
         loss = log_depth_l1(pred, gt, self.config.camera.zfar, self.config.max_depth)
-        return loss, {"depth_log_l1": float(loss.detach())}
+        return loss, {"depth_log_l1": loss.detach()}
 
 
 def _mono_depth_net(config: MonoDepthConfig, pretrained: bool) -> torch.nn.Module:
@@ -151,7 +151,7 @@ class StereoDepthModel(DepthBaselineModel):
             disp = disp[-1]
         return self.focal_baseline / disp.float().clamp_min(self.focal_baseline / self.config.max_depth)
 
-    def depth_loss(self, batch: dict) -> tuple[torch.Tensor, dict[str, float]]:
+    def depth_loss(self, batch: dict) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         gt = self.gt_depth(batch)
         valid = valid_depth_mask(gt, self.config.camera.zfar)
         target = torch.where(valid, self.focal_baseline / gt.clamp_min(1e-6), torch.zeros_like(gt))
@@ -159,4 +159,4 @@ class StereoDepthModel(DepthBaselineModel):
         preds = preds if isinstance(preds, list) else [preds]
         net = self.depth_net
         loss = disparity_loss(preds, target, self.disparity_range, net.config.loss_weights[-len(preds):])
-        return loss, {"disparity_smooth_l1": float(loss.detach())}
+        return loss, {"disparity_smooth_l1": loss.detach()}

@@ -53,9 +53,9 @@ class SNNModel(NavModel):
             return None
         return dict(zip(self.output_sizes, self.config.level_weights))
 
-    def forward(self, batch: dict) -> tuple[torch.Tensor, dict[str, float]]:
+    def forward(self, batch: dict) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         stage = self.config.stage
-        logs: dict[str, float] = {}
+        logs: dict[str, torch.Tensor] = {}
         if stage == "policy":
             h_o = self.obstacle_encoder(self.voxels(batch, self.config.policy_grid))
             loss, logs = self.policy_loss(batch, h_o)
@@ -65,12 +65,12 @@ class SNNModel(NavModel):
             bce_weight = self.config.bce_weight if self.config.perception_loss == "iou+bce" else 0.0
             loss_p, logs = multilevel_iou_loss(preds, voxels, self._level_weights(), bce_weight=bce_weight,
                                                bce_pos_weight=self.config.bce_pos_weight)
-            logs["loss_perception"] = float(loss_p.detach())
+            logs["loss_perception"] = loss_p.detach()
             loss = loss_p
             if stage == "joint":
                 h_o = self.obstacle_encoder(preds[self.config.policy_grid])
                 loss_o, policy_logs = self.policy_loss(batch, h_o)
                 logs.update(policy_logs)
                 loss = loss_p + self.config.alpha * loss_o
-        logs["loss"] = float(loss.detach())
+        logs["loss"] = loss.detach()
         return loss, logs
