@@ -57,6 +57,19 @@ def test_eval_writes_a_recording_per_episode(tmp_path):
     assert {"step", "episode_step", "episode"} <= _timelines(schema)
 
 
+def test_an_oracle_guide_run_logs_the_predicted_and_the_ground_truth_voxels(tmp_path):
+    import json
+
+    from stereonav.cli.main import main
+
+    rrd = tmp_path / "oracle.rrd"
+    assert main(["eval", "--method", "snn", "--scenes", "apartment_0", "--episodes-per-scene", "1", "--max-steps", "2",
+                 "--guide-voxels", "ground-truth", "--out", str(tmp_path / "e"), "--no-progress",
+                 "--rerun", str(rrd)]) == 0
+    assert {"/robot/voxels/predicted", "/robot/voxels/ground_truth"} <= set(_schema(rrd).entity_paths())
+    assert json.loads((tmp_path / "e" / "summary.json").read_text())["guide_voxels"] == "ground-truth"
+
+
 def test_drive_writes_a_recording(tmp_path):
     import cv2
 

@@ -188,7 +188,8 @@ def predicted_voxels(agent: Any, obs: dict) -> np.ndarray | None:
     model = getattr(agent, "model", None)
     if model is None or not hasattr(model, "predict_voxels") or not hasattr(agent, "batch"):
         return None
-    if "voxels" in getattr(agent, "needs", ()):  # it reads ground-truth voxels: nothing predicted
+    # gt-grid's policy reads ground truth: nothing predicted (an oracle guide's ground truth is the guide's alone)
+    if getattr(agent, "needs_voxels", "voxels" in getattr(agent, "needs", ())):
         return None
     import torch
 
