@@ -46,13 +46,18 @@ def test_demo_writes_a_recording(tmp_path, capsys):
     assert {"step", "episode_step", "episode"} <= _timelines(schema)
 
 
-def test_eval_writes_a_recording_per_episode(tmp_path):
+def _eval_recording(tmp_path, episodes: int, *extra: str):
+    """``stereonav eval`` of the shipped SNN, 2 steps an episode, with ``--rerun``: the recording's schema."""
     from stereonav.cli.main import main
 
     rrd = tmp_path / "eval.rrd"
-    assert main(["eval", "--method", "snn", "--scenes", "apartment_0", "--episodes-per-scene", "2", "--max-steps", "2",
-                 "--out", str(tmp_path / "e"), "--no-progress", "--rerun", str(rrd)]) == 0
-    schema = _schema(rrd)
+    assert main(["eval", "--method", "snn", "--scenes", "apartment_0", "--episodes-per-scene", str(episodes),
+                 "--max-steps", "2", *extra, "--out", str(tmp_path / "e"), "--no-progress", "--rerun", str(rrd)]) == 0
+    return _schema(rrd)
+
+
+def test_eval_writes_a_recording_per_episode(tmp_path):
+    schema = _eval_recording(tmp_path, 2)
     assert SIM_ENTITIES <= set(schema.entity_paths())
     assert {"step", "episode_step", "episode"} <= _timelines(schema)
 
@@ -60,13 +65,8 @@ def test_eval_writes_a_recording_per_episode(tmp_path):
 def test_an_oracle_guide_run_logs_the_predicted_and_the_ground_truth_voxels(tmp_path):
     import json
 
-    from stereonav.cli.main import main
-
-    rrd = tmp_path / "oracle.rrd"
-    assert main(["eval", "--method", "snn", "--scenes", "apartment_0", "--episodes-per-scene", "1", "--max-steps", "2",
-                 "--guide-voxels", "ground-truth", "--out", str(tmp_path / "e"), "--no-progress",
-                 "--rerun", str(rrd)]) == 0
-    assert {"/robot/voxels/predicted", "/robot/voxels/ground_truth"} <= set(_schema(rrd).entity_paths())
+    schema = _eval_recording(tmp_path, 1, "--guide-voxels", "ground-truth")
+    assert {"/robot/voxels/predicted", "/robot/voxels/ground_truth"} <= set(schema.entity_paths())
     assert json.loads((tmp_path / "e" / "summary.json").read_text())["guide_voxels"] == "ground-truth"
 
 

@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from stereonav.constants import PLANNER_PERCEPTIONS
+from stereonav.constants import GUIDE_VOXELS, PLANNER_PERCEPTIONS
 from stereonav.methods import get_method, method_names
 
 
@@ -48,7 +48,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--odometry-noise", nargs=2, type=float, default=None, metavar=("SIGMA_T", "SIGMA_R"),
                    help="wheel-odometry drift for the agents that map with odometry (planner, waypoint-guided "
                         "policies): σ_t metres per metre driven, σ_r radians per radian turned (default: exact)")
-    p.add_argument("--guide-voxels", choices=("own", "ground-truth"), default="own",
+    p.add_argument("--guide-voxels", choices=GUIDE_VOXELS, default="own",
                    help="waypoint-guided learned agents: what the guide's map is built from; own = the agent's "
                         "predicted voxels (deployment, the default), ground-truth = the environment's (an oracle "
                         "ablation: the policy still reads its own perception, so the gap is what the perception "
@@ -107,10 +107,13 @@ def run(args: argparse.Namespace) -> int:
         scenes = resolve_scenes(args.scenes)
     from stereonav.geometry.camera import CameraSpec
 
-    agent = make_agent(args.method, args.checkpoint, CameraSpec(*args.resolution) if args.resolution else None,
-                       perception=args.perception,
-                       odometry_noise=tuple(args.odometry_noise) if args.odometry_noise else None,
-                       runtime=args.runtime, guide_voxels=args.guide_voxels)
+    # make_agent's arguments: the agent is built from them here, and again by each Ray worker
+    agent_args = dict(method=args.method, checkpoint=None if args.checkpoint is None else str(args.checkpoint),
+                      camera=CameraSpec(*args.resolution) if args.resolution else None,
+                      perception=args.perception,
+                      odometry_noise=tuple(args.odometry_noise) if args.odometry_noise else None,
+                      runtime=args.runtime, guide_voxels=args.guide_voxels)
+    agent = make_agent(**agent_args)
     camera = agent.camera or (CameraSpec(*args.resolution) if args.resolution else CameraSpec())
     if args.resolution and tuple(args.resolution) != camera.resolution:
         raise StereoNavError(f"--resolution {args.resolution[0]} {args.resolution[1]}: the {args.method} checkpoint "
@@ -143,12 +146,6 @@ def run(args: argparse.Namespace) -> int:
             from stereonav.pipeline.ray_backend import evaluate_ray
 
             eval_camera(agent, row, camera, None)  # the check evaluate() makes, before any task starts
-            # each Ray worker builds the agent the same way (make_agent's arguments travel, not the agent)
-            agent_args = dict(method=args.method, checkpoint=None if args.checkpoint is None else str(args.checkpoint),
-                              camera=CameraSpec(*args.resolution) if args.resolution else None,
-                              perception=args.perception,
-                              odometry_noise=tuple(args.odometry_noise) if args.odometry_noise else None,
-                              runtime=args.runtime, guide_voxels=args.guide_voxels)
             records = evaluate_ray(agent_args, row, scenes, args.episodes_per_scene, args.out, camera,
                                    workers=args.workers, address=args.ray_address,
                                    progress=not args.no_progress and not args.json,

@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import cast
 
 from stereonav.agents import Agent
+from stereonav.constants import GUIDE_VOXELS
 from stereonav.errors import CheckpointError, StereoNavError
 from stereonav.geometry.camera import CameraSpec
 from stereonav.geometry.grid import GridSpec
@@ -51,7 +52,7 @@ def make_agent(method: str, checkpoint: str | Path | None = None, camera: Camera
     refused for an agent that uses none.
 
     ``guide_voxels="ground-truth"``: a waypoint-guided learned agent whose guide maps the
-    environment's ground-truth voxels (:data:`~stereonav.policy.agent.GUIDE_VOXELS`, an oracle ablation).
+    environment's ground-truth voxels (:data:`~stereonav.constants.GUIDE_VOXELS`, an oracle ablation).
 
     ``runtime="onnx"`` / ``"openvino"``: ``checkpoint`` is an export directory (``stereonav export``),
     or a checkpoint that is exported first into a temporary directory (:mod:`stereonav.policy.export`).
@@ -74,7 +75,7 @@ def make_agent(method: str, checkpoint: str | Path | None = None, camera: Camera
         assert spec.agent is not None  # the registry refuses a method with neither
         factory = resolve(spec.agent)
         return factory(checkpoint=checkpoint, camera=camera, perception=perception, odometry_noise=odometry_noise)
-    from stereonav.policy.agent import GUIDE_VOXELS, LearnedAgent
+    from stereonav.policy.agent import LearnedAgent
     from stereonav.policy.checkpoint import load_checkpoint
 
     if runtime not in RUNTIMES:

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 import torch
 
-from stereonav.constants import GOAL, LEFT, RIGHT, VOXELS, WAYPOINT
+from stereonav.constants import GOAL, GUIDE_VOXELS, LEFT, RIGHT, VOXELS, WAYPOINT
 from stereonav.cpu import has_amx_bf16
 from stereonav.geometry.camera import CameraSpec
 from stereonav.geometry.grid import GridSpec
@@ -31,11 +31,6 @@ if TYPE_CHECKING:
 
 GUIDE_THRESHOLD = 0.5
 """Occupancy probability above which a predicted voxel goes into the guide's map."""
-
-GUIDE_VOXELS = ("own", "ground-truth")
-"""What a waypoint guide maps: the agent's own voxels (deployment), or the environment's ground-truth
-ones (an oracle ablation: the policy still reads its own perception, so the difference is what the
-perception costs the guide)."""
 
 
 def _make_guide(method: str, cfg, camera: CameraSpec, grid: GridSpec, odometry_noise=None,
