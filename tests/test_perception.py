@@ -221,3 +221,61 @@ def test_slim_half_resolution_network_takes_full_size_images():
         StereoVoxelNetConfig(camera=cam, input_scale=3)
     with pytest.raises(ValueError, match="extractor_blocks"):
         StereoVoxelNetConfig(camera=cam, extractor_blocks=(1, 2, 3))
+
+
+def test_disparity_level_targets_against_hand_computed_case():
+    from stereonav.perception.losses import disparity_level_targets
+
+    # f·B = 20.16 (336×188, 0.12 m), features at 1/8: d = 2.52 / z, levels (0, 1, 2, 3, 5)
+    depth = torch.tensor([[[2.52, math.inf], [0.84, 0.5]]])
+    targets = disparity_level_targets(depth, 20.16, [0, 1, 2, 3, 5], 8, (2, 2))
+    assert targets.tolist() == [[[1, 0], [3, 4]]]  # 0.5 m: d = 5.04, nearest level 5 (index 4)
+    # pooled to one pixel: the mean disparity (1 + 0 + 3 + 5.04) / 4 = 2.26 is nearest level 2
+    assert disparity_level_targets(depth, 20.16, [0, 1, 2, 3, 5], 8, (1, 1)).tolist() == [[[2]]]
+    no_return = torch.tensor([[[0.0, math.nan]]])
+    assert disparity_level_targets(no_return, 20.16, [0, 1, 2], 8, (1, 2)).tolist() == [[[0, 0]]]
+    with pytest.raises(ValueError, match="depth must be"):
+        disparity_level_targets(torch.ones(2, 2), 20.16, [0, 1], 8, (1, 1))
+
+
+def test_disparity_level_loss_rewards_costs_that_peak_at_the_target():
+    from stereonav.perception.losses import disparity_level_loss
+
+    target = torch.tensor([[[0, 2], [1, 1]]])  # (B, h, w)
+    peaked = torch.nn.functional.one_hot(target, 3).permute(0, 3, 1, 2).float() * 5.0  # (B, L, h, w)
+    loss, accuracy = disparity_level_loss(peaked, target)
+    assert float(accuracy) == 1.0
+    assert float(loss) == pytest.approx(-math.log(math.exp(5) / (math.exp(5) + 2)), rel=1e-5)
+    flat_loss, _ = disparity_level_loss(torch.zeros(1, 3, 2, 2), target)
+    assert float(flat_loss) == pytest.approx(math.log(3), rel=1e-5)
+    with pytest.raises(ValueError, match="disagree"):
+        disparity_level_loss(torch.zeros(1, 3, 2, 2), torch.zeros(1, 3, 3, dtype=torch.long))
+
+
+def test_snn_disparity_loss_adds_its_weighted_term_and_needs_depth():
+    from stereonav.constants import DEPTH, LEFT, RIGHT, VOXELS
+    from stereonav.policy.snn.configuration import SNNConfig
+    from stereonav.policy.snn.modeling import SNNModel
+
+    cam = CameraSpec(96, 64)
+    cfg = SNNConfig(camera=cam, stage="perception", extractor_blocks=(1, 1, 1, 1), fc_hidden=16,
+                    disparity_loss_weight=0.5)
+    model = SNNModel(cfg).eval()  # eval: BatchNorm gives the same forward twice
+    assert DEPTH in model.batch_keys("perception") and DEPTH in model.batch_keys("joint")
+    assert DEPTH not in model.batch_keys("policy")
+    torch.manual_seed(0)
+    batch = {LEFT: torch.rand(2, 3, 64, 96), RIGHT: torch.rand(2, 3, 64, 96),
+             VOXELS: (torch.rand(2, 64, 64, 64) > 0.97).to(torch.uint8), DEPTH: torch.full((2, 64, 96), 1.5)}
+    with torch.no_grad():
+        with_aux, logs = model(batch)
+        model.config.disparity_loss_weight = 0.0
+        without, _ = model(batch)
+    assert float(with_aux - without) == pytest.approx(0.5 * float(logs["disparity_ce"]), rel=1e-4)
+    assert 0.0 <= float(logs["disparity_accuracy"]) <= 1.0
+    model.config.disparity_loss_weight = 0.5
+    with pytest.raises(KeyError, match="depth"):
+        model({k: v for k, v in batch.items() if k != DEPTH})
+    with pytest.raises(ValueError, match="must be"):
+        model({**batch, DEPTH: torch.ones(2, 32, 48)})
+    with pytest.raises(ValueError, match="disparity_loss_weight"):
+        SNNConfig(camera=cam, disparity_loss_weight=-1.0)

@@ -57,6 +57,38 @@ def weighted_bce(pred: torch.Tensor, target: torch.Tensor, pos_weight: float) ->
 PERCEPTION_LOSSES = ("iou", "iou+bce")
 
 
+def disparity_level_targets(
+    depth: torch.Tensor, fx_baseline: float, levels: list[int], feature_stride: int, size: tuple[int, int],
+) -> torch.Tensor:
+    """The cost-volume level nearest each feature pixel's ground-truth disparity: (B, h, w) long.
+
+    ``depth`` (B, H, W) in metres (``inf``, ``nan`` or ≤ 0 = no return) becomes the disparity at
+    feature resolution ``fx·B / (z·feature_stride)`` (0 for no return, which is level 0's
+    "infinitely far"), average-pooled to ``size`` = (h, w), and each pixel takes the index into
+    ``levels`` of the level closest to it. With f·B = 20.16 (336×188, 0.12 m) and a stride of 8,
+    a wall at 2.52 m has disparity 1: among levels (0, 1, 2, 3, 5) its target is index 1.
+    """
+    if depth.ndim != 3:
+        raise ValueError(f"depth must be (B, H, W), got shape {tuple(depth.shape)}")
+    z = depth.float()
+    valid = torch.isfinite(z) & (z > 0)
+    disparity = torch.where(valid, fx_baseline / (z.clamp_min(1e-6) * feature_stride), torch.zeros_like(z))
+    disparity = F.adaptive_avg_pool2d(disparity.unsqueeze(1), size).squeeze(1)  # (B, h, w)
+    lv = torch.as_tensor(levels, dtype=disparity.dtype, device=disparity.device)
+    return (disparity.unsqueeze(-1) - lv).abs().argmin(dim=-1)
+
+
+def disparity_level_loss(cost: torch.Tensor, target: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Cross-entropy of the cost maps (B, L, h, w), read as per-pixel logits over the L levels,
+    against :func:`disparity_level_targets`; also returns the share of pixels whose largest cost is
+    at the target level (for logging)."""
+    if cost.ndim != 4 or target.shape != (cost.shape[0], *cost.shape[2:]):
+        raise ValueError(f"cost (B, L, h, w) {tuple(cost.shape)} and target (B, h, w) {tuple(target.shape)} disagree")
+    loss = F.cross_entropy(cost.float(), target)
+    accuracy = (cost.argmax(dim=1) == target).float().mean()
+    return loss, accuracy
+
+
 def multilevel_iou_loss(
     preds: dict[int, torch.Tensor], voxels: torch.Tensor, weights: dict[int, float] | None = None,
     bce_weight: float = 0.0, bce_pos_weight: float = 10.0,

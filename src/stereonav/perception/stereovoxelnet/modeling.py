@@ -216,10 +216,16 @@ class StereoVoxelNet(nn.Module):
 
     def forward(self, left: torch.Tensor, right: torch.Tensor, only_finest: bool = False) -> dict[int, torch.Tensor]:
         """Normalised (B, 3, H, W) × 2 → {size: (B, s, s, s)} probabilities in [0, 1]."""
+        return self.forward_with_cost(left, right, only_finest)[0]
+
+    def forward_with_cost(
+        self, left: torch.Tensor, right: torch.Tensor, only_finest: bool = False
+    ) -> tuple[dict[int, torch.Tensor], torch.Tensor]:
+        """:meth:`forward`, and the cost maps (B, L, H/4s, W/4s) an auxiliary disparity loss reads."""
         feat_l, feat_r = self.features(left, right)
-        cost = self.cost_volume(feat_l, feat_r)  # (B, L, H/4, W/4)
+        cost = self.cost_volume(feat_l, feat_r)  # (B, L, H/4s, W/4s)
         latent = self.encoder(cost)  # (B, 128)
-        return self.decoder(latent, only_finest=only_finest)
+        return self.decoder(latent, only_finest=only_finest), cost
 
 
 def _init_weights(module: nn.Module) -> None:

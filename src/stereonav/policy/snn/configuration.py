@@ -40,12 +40,19 @@ class SNNConfig(PolicyConfig):
     """Weight of the BCE term of ``iou+bce`` against the IoU term."""
     bce_pos_weight: float = 10.0
     """Weight of an occupied voxel against a free one in the BCE term."""
+    disparity_loss_weight: float = 0.0
+    """λ_d of an auxiliary loss on the cost volume (0 = off, the paper's): a cross-entropy asking
+    each pixel's cost maps to peak at the level nearest its ground-truth disparity, so the matching
+    stage is taught geometry directly instead of only through the 128-d latent (docs/training.md).
+    Training then also reads the dataset's depth images."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
         self.encoder_pool = cast(tuple[int, int], tuple(int(v) for v in self.encoder_pool))
         if self.perception_loss not in PERCEPTION_LOSSES:
             raise ValueError(f"unknown perception loss {self.perception_loss!r}; choose one of {', '.join(PERCEPTION_LOSSES)}")
+        if self.disparity_loss_weight < 0:
+            raise ValueError(f"disparity_loss_weight must be ≥ 0, got {self.disparity_loss_weight}")
         if self.level_weights is not None:
             self.level_weights = tuple(float(w) for w in self.level_weights)
             n_levels = len(self.perception_config().output_sizes)

@@ -14,9 +14,11 @@ from __future__ import annotations
 
 import torch
 
-from stereonav.perception.losses import multilevel_iou_loss
+from stereonav.constants import DEPTH
+from stereonav.methods import get_method
+from stereonav.perception.losses import disparity_level_loss, disparity_level_targets, multilevel_iou_loss
 from stereonav.perception.stereovoxelnet.modeling import StereoVoxelNet
-from stereonav.policy.base import NavModel
+from stereonav.policy.base import NavModel, require
 from stereonav.policy.modules import ObstacleEncoder
 from stereonav.policy.snn.configuration import SNNConfig
 
@@ -43,6 +45,23 @@ class SNNModel(NavModel):
     def obstacle_features(self, batch: dict) -> torch.Tensor:
         return self.perceive(batch)[0]
 
+    def batch_keys(self, stage: str) -> tuple[str, ...]:
+        """The method's keys for ``stage``, plus the depth images when the disparity loss is on."""
+        keys = get_method("snn").stage(stage).keys
+        if self.config.disparity_loss_weight > 0 and stage != "policy":
+            keys = (*keys, DEPTH)
+        return keys
+
+    def _disparity_loss(self, batch: dict, cost: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The auxiliary cross-entropy of the cost maps (B, L, h, w) against the batch's depth."""
+        cam, net = self.config.camera, self.perception.config
+        depth = require(batch, DEPTH).to(cost.device)
+        if tuple(depth.shape[1:]) != (cam.height, cam.width):
+            raise ValueError(f"{DEPTH} must be (B, {cam.height}, {cam.width}), got shape {tuple(depth.shape)}")
+        target = disparity_level_targets(depth, cam.fx * cam.baseline, net.levels,
+                                         net.feature_stride * net.input_scale, (int(cost.shape[-2]), int(cost.shape[-1])))
+        return disparity_level_loss(cost, target)
+
     def perceive(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor | None]:
         grid = self.predict_voxels(batch, only_finest=True)[self.config.policy_grid]  # (B, s, s, s)
         full = grid if self.config.policy_grid == self.config.grid.n else None
@@ -61,11 +80,15 @@ class SNNModel(NavModel):
             loss, logs = self.policy_loss(batch, h_o)
         else:
             voxels = self.voxels(batch)  # checked before the (expensive) perception runs
-            preds = self.predict_voxels(batch)
+            preds, cost = self.perception.forward_with_cost(*self.stereo(batch))
             bce_weight = self.config.bce_weight if self.config.perception_loss == "iou+bce" else 0.0
             loss_p, logs = multilevel_iou_loss(preds, voxels, self._level_weights(), bce_weight=bce_weight,
                                                bce_pos_weight=self.config.bce_pos_weight)
             logs["loss_perception"] = loss_p.detach()
+            if self.config.disparity_loss_weight > 0:
+                loss_d, accuracy = self._disparity_loss(batch, cost)
+                logs["disparity_ce"], logs["disparity_accuracy"] = loss_d.detach(), accuracy.detach()
+                loss_p = loss_p + self.config.disparity_loss_weight * loss_d
             loss = loss_p
             if stage == "joint":
                 h_o = self.obstacle_encoder(preds[self.config.policy_grid])
