@@ -248,6 +248,10 @@ def test_disparity_level_loss_rewards_costs_that_peak_at_the_target():
     assert float(loss) == pytest.approx(-math.log(math.exp(5) / (math.exp(5) + 2)), rel=1e-5)
     flat_loss, _ = disparity_level_loss(torch.zeros(1, 3, 2, 2), target)
     assert float(flat_loss) == pytest.approx(math.log(3), rel=1e-5)
+    cooler, _ = disparity_level_loss(peaked / 10.0, target, temperature=0.1)  # the same logits
+    assert float(cooler) == pytest.approx(float(loss), rel=1e-5)
+    with pytest.raises(ValueError, match="temperature"):
+        disparity_level_loss(peaked, target, temperature=0.0)
     with pytest.raises(ValueError, match="disagree"):
         disparity_level_loss(torch.zeros(1, 3, 2, 2), torch.zeros(1, 3, 3, dtype=torch.long))
 

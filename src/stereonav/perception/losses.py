@@ -78,13 +78,17 @@ def disparity_level_targets(
     return (disparity.unsqueeze(-1) - lv).abs().argmin(dim=-1)
 
 
-def disparity_level_loss(cost: torch.Tensor, target: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Cross-entropy of the cost maps (B, L, h, w), read as per-pixel logits over the L levels,
-    against :func:`disparity_level_targets`; also returns the share of pixels whose largest cost is
-    at the target level (for logging)."""
+def disparity_level_loss(
+    cost: torch.Tensor, target: torch.Tensor, temperature: float = 1.0
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Cross-entropy of the cost maps (B, L, h, w), read as per-pixel logits ``cost / temperature``
+    over the L levels, against :func:`disparity_level_targets`; also returns the share of pixels
+    whose largest cost is at the target level (for logging)."""
     if cost.ndim != 4 or target.shape != (cost.shape[0], *cost.shape[2:]):
         raise ValueError(f"cost (B, L, h, w) {tuple(cost.shape)} and target (B, h, w) {tuple(target.shape)} disagree")
-    loss = F.cross_entropy(cost.float(), target)
+    if temperature <= 0:
+        raise ValueError(f"temperature must be positive, got {temperature}")
+    loss = F.cross_entropy(cost.float() / temperature, target)
     accuracy = (cost.argmax(dim=1) == target).float().mean()
     return loss, accuracy
 

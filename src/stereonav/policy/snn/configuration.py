@@ -45,6 +45,11 @@ class SNNConfig(PolicyConfig):
     each pixel's cost maps to peak at the level nearest its ground-truth disparity, so the matching
     stage is taught geometry directly instead of only through the 128-d latent (docs/training.md).
     Training then also reads the dataset's depth images."""
+    disparity_temperature: float = 0.1
+    """The disparity loss reads ``cost / disparity_temperature`` as logits. The cost maps end in a
+    BatchNorm and a ReLU, so they spread by ~0.3; at a temperature of 1 a softmax over 5 levels
+    stays near uniform (cross-entropy ≈ log 5) until the BatchNorm's gain has grown, which a
+    fine-tune at lr 2·10⁻⁴ does not reach (docs/training.md)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -53,6 +58,8 @@ class SNNConfig(PolicyConfig):
             raise ValueError(f"unknown perception loss {self.perception_loss!r}; choose one of {', '.join(PERCEPTION_LOSSES)}")
         if self.disparity_loss_weight < 0:
             raise ValueError(f"disparity_loss_weight must be ≥ 0, got {self.disparity_loss_weight}")
+        if self.disparity_temperature <= 0:
+            raise ValueError(f"disparity_temperature must be positive, got {self.disparity_temperature}")
         if self.level_weights is not None:
             self.level_weights = tuple(float(w) for w in self.level_weights)
             n_levels = len(self.perception_config().output_sizes)

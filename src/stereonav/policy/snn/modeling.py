@@ -60,7 +60,7 @@ class SNNModel(NavModel):
             raise ValueError(f"{DEPTH} must be (B, {cam.height}, {cam.width}), got shape {tuple(depth.shape)}")
         target = disparity_level_targets(depth, cam.fx * cam.baseline, net.levels,
                                          net.feature_stride * net.input_scale, (int(cost.shape[-2]), int(cost.shape[-1])))
-        return disparity_level_loss(cost, target)
+        return disparity_level_loss(cost, target, self.config.disparity_temperature)
 
     def perceive(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor | None]:
         grid = self.predict_voxels(batch, only_finest=True)[self.config.policy_grid]  # (B, s, s, s)
