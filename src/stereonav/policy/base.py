@@ -17,7 +17,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from stereonav.constants import ACTION, GOAL, LEFT, RIGHT, VOXELS, WAYPOINT
+from stereonav.constants import ACTION, DEPTH, GOAL, LEFT, RIGHT, VOXELS, WAYPOINT
 from stereonav.perception.blocks import check_image_size, imagenet_normalize, images_to_tensor
 from stereonav.perception.losses import max_pool_grid
 from stereonav.policy.action_head import decode, head_loss, head_outputs
@@ -94,6 +94,14 @@ class NavModel(nn.Module):
         if action.ndim != 2 or action.shape[1] != 2:
             raise ValueError(f"{ACTION} must be (B, 2) = (v, ω), got shape {tuple(action.shape)}")
         return action
+
+    def gt_depth(self, batch: dict) -> torch.Tensor:
+        """Ground-truth depth (B, H, W) in metres, after checking the size against the camera."""
+        depth = require(batch, DEPTH).float().to(self._device())
+        cam = self.config.camera
+        if depth.ndim != 3 or tuple(depth.shape[1:]) != (cam.height, cam.width):
+            raise ValueError(f"{DEPTH} must be (B, {cam.height}, {cam.width}), got shape {tuple(depth.shape)}")
+        return depth
 
     def voxels(self, batch: dict, size: int | None = None) -> torch.Tensor:
         """Ground-truth occupancy (B, n, n, n) on the config's grid, max-pooled to ``size``."""

@@ -12,12 +12,12 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
-from stereonav.constants import DEPTH, LEFT
+from stereonav.constants import LEFT
 from stereonav.perception.monodepth.modeling import MonoDepthNet, log_depth_l1, valid_depth_mask
 from stereonav.perception.msnet3d.configuration import MSNet3DConfig
 from stereonav.perception.msnet3d.modeling import MSNet3D, disparity_loss
 from stereonav.perception.resnet import ResNetEncoder
-from stereonav.policy.base import NavModel, require
+from stereonav.policy.base import NavModel
 from stereonav.policy.depth.configuration import DepthBaselineConfig, MonoDepthConfig, StereoDepthConfig
 
 
@@ -43,13 +43,6 @@ class DepthBaselineModel(NavModel):
 
     def depth_loss(self, batch: dict) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         raise NotImplementedError
-
-    def gt_depth(self, batch: dict) -> torch.Tensor:
-        depth = require(batch, DEPTH).float().to(self._device())
-        cam = self.config.camera
-        if depth.ndim != 3 or tuple(depth.shape[1:]) != (cam.height, cam.width):
-            raise ValueError(f"{DEPTH} must be (B, {cam.height}, {cam.width}), got shape {tuple(depth.shape)}")
-        return depth
 
     def depth_image(self, depth: torch.Tensor) -> torch.Tensor:
         d = depth.float().nan_to_num(self.config.max_depth, self.config.max_depth, 0.0)

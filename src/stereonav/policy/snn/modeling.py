@@ -18,7 +18,7 @@ from stereonav.constants import DEPTH
 from stereonav.methods import get_method
 from stereonav.perception.losses import disparity_level_loss, disparity_level_targets, multilevel_iou_loss
 from stereonav.perception.stereovoxelnet.modeling import StereoVoxelNet
-from stereonav.policy.base import NavModel, require
+from stereonav.policy.base import NavModel
 from stereonav.policy.modules import ObstacleEncoder
 from stereonav.policy.snn.configuration import SNNConfig
 
@@ -47,7 +47,7 @@ class SNNModel(NavModel):
 
     def batch_keys(self, stage: str) -> tuple[str, ...]:
         """The method's keys for ``stage``, plus the depth images when the disparity loss is on."""
-        keys = get_method("snn").stage(stage).keys
+        keys = get_method(self.config.method).stage(stage).keys
         if self.config.disparity_loss_weight > 0 and stage != "policy":
             keys = (*keys, DEPTH)
         return keys
@@ -55,10 +55,7 @@ class SNNModel(NavModel):
     def _disparity_loss(self, batch: dict, cost: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """The auxiliary cross-entropy of the cost maps (B, L, h, w) against the batch's depth."""
         cam, net = self.config.camera, self.perception.config
-        depth = require(batch, DEPTH).to(cost.device)
-        if tuple(depth.shape[1:]) != (cam.height, cam.width):
-            raise ValueError(f"{DEPTH} must be (B, {cam.height}, {cam.width}), got shape {tuple(depth.shape)}")
-        target = disparity_level_targets(depth, cam.fx * cam.baseline, net.levels,
+        target = disparity_level_targets(self.gt_depth(batch), cam.fx * cam.baseline, net.levels,
                                          net.feature_stride * net.input_scale, (int(cost.shape[-2]), int(cost.shape[-1])))
         return disparity_level_loss(cost, target, self.config.disparity_temperature)
 
