@@ -216,6 +216,13 @@ def test_a_guided_policy_on_scenes_without_a_map_is_refused_before_writing(data,
     assert not out.exists()
 
 
+def test_a_model_option_its_config_refuses_is_a_clear_error_before_writing(data, tmp_path, capsys):
+    out = tmp_path / "bad_option"
+    assert _train(data, out, "snn", "--model-option", "disparity_loss_weight=-1") == 2
+    assert "disparity_loss_weight must be ≥ 0" in capsys.readouterr().err
+    assert not out.exists()
+
+
 def test_bf16_is_native_only_with_amx_or_avx512_bf16(tmp_path):
     from stereonav.cpu import has_native_bf16 as cpu_has_native_bf16
 

@@ -91,10 +91,12 @@ def build_training_model(method: str, preset: Preset, camera, grid, grid_n: int)
 
     overrides = {"camera": camera, "grid": grid, "policy_grid": grid_n, "alpha": preset.model.alpha,
                  **preset.model.method_options.get(method, {}), **preset.model.options}
+    from stereonav.errors import ConfigError
+
     try:
         return build_model(method, **overrides)
-    except TypeError as exc:  # an unknown --model-option field
-        raise ValueError(f"cannot build the {method!r} model: {exc}") from exc
+    except (TypeError, ValueError) as exc:  # an unknown --model-option field, or a value its config refuses
+        raise ConfigError(f"cannot build the {method!r} model: {exc}") from exc
 
 
 def init_weights(model, checkpoint: Path, method: str, modules: Sequence[str] | None = None) -> dict[str, list[str]]:
