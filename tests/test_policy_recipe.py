@@ -205,11 +205,46 @@ def test_recipes_paper_changes_nothing_ours_sets_the_head_and_the_command_line_w
     ours = apply_recipe(cpu, "gt-grid", "ours")
     assert ours.model.options["head"] == "classification" and ours.model.options["norm"] == "layer"
     assert ours.train.batch_size == 128 and ours.train.frame_stride == 1
-    snn = apply_recipe(cpu, "snn", "ours")  # image methods keep the preset's optimisation
-    assert snn.train == cpu.train and snn.model.options["head"] == "classification"
+    for image_method in ("sgbm", "resnet", "stereo-depth"):  # image methods keep the preset's optimisation
+        assert apply_recipe(cpu, image_method, "ours").train == cpu.train
+    snn = apply_recipe(cpu, "snn", "ours")  # ... but SNN's policy stage reads ground-truth grids alone
+    assert snn.model.options["head"] == "classification"
+    assert (snn.train.batch_size, snn.train.frame_stride, snn.train.perception_epochs) == (8, 10, 20)
+    policy = snn.train.for_stage("policy")
+    assert (policy.batch_size, policy.frame_stride, policy.lr_schedule) == (128, 1, "cosine")
+    assert snn.train.policy_epochs == ours.train.policy_epochs == 8
+    assert snn.train.for_stage("joint") is snn.train
+    assert snn.train.for_stage("perception").lr_schedule == "cosine"  # the preset's own stage override
+    flagged = apply_recipe(cpu, "snn", "ours", train_overrides={"batch_size": 4})  # a flag is every stage's
+    assert flagged.train.for_stage("policy").batch_size == 4 and flagged.train.for_stage("policy").frame_stride == 1
     mine = apply_recipe(cpu, "gt-grid", "ours", train_overrides={"batch_size": 32}, model_overrides={"norm": "batch"})
     assert mine.train.batch_size == 32 and mine.model.options["norm"] == "batch"
     smoke = get_preset("smoke")
     assert apply_recipe(smoke, "gt-grid", "ours").train == smoke.train  # sized for tests
     with pytest.raises(ValueError, match="recipe"):
         apply_recipe(cpu, "gt-grid", "best")
+
+
+def test_ours_guides_every_method_with_voxels_to_map_and_no_other():
+    from stereonav.configs import get_preset
+    from stereonav.configs.recipes import apply_recipe
+
+    cpu = get_preset("cpu")
+    for method, guided in (("gt-grid", True), ("sgbm", True), ("snn", True), ("resnet", False),
+                           ("mono-depth", False), ("stereo-depth", False)):
+        options = apply_recipe(cpu, method, "ours").model.options
+        assert (options.get("guidance") == "waypoint") is guided, method
+        assert "guidance" not in apply_recipe(cpu, method, "paper").model.options
+    assert apply_recipe(cpu, "snn", "ours", model_overrides={"guidance": "none"}).model.options["guidance"] == "none"
+
+
+def test_stage_overrides_name_a_stage_and_fields_that_may_differ():
+    from stereonav.configs import TrainConfig
+
+    cfg = TrainConfig(batch_size=8, stage_overrides={"policy": {"batch_size": 128, "lr": 3e-4}})
+    assert (cfg.for_stage("policy").batch_size, cfg.for_stage("policy").lr) == (128, 3e-4)
+    assert cfg.for_stage("perception") is cfg and cfg.for_stage("policy").stage_overrides == {}
+    with pytest.raises(ValueError, match="unknown stage 'polcy'"):
+        TrainConfig(stage_overrides={"polcy": {"batch_size": 1}})
+    with pytest.raises(ValueError, match="policy_epochs cannot differ per stage"):
+        TrainConfig(stage_overrides={"policy": {"policy_epochs": 1}})

@@ -134,3 +134,20 @@ def test_a_preset_saved_before_a_field_was_added_or_retired_is_the_same_preset()
     other = json.loads(json.dumps(now))
     other["train"]["batch_size"] = 99
     assert config_differences({"preset": other}, {"preset": now}) == ["preset.train.batch_size"]
+
+
+def test_the_reproduction_turns_emulated_bf16_off_like_stereonav_train(monkeypatch):
+    import torch
+
+    import stereonav.cpu
+    from stereonav.configs import get_preset
+    from stereonav.pipeline.reproduce import _without_emulated_bf16
+
+    preset = get_preset("cpu").replace(train={"stage_overrides": {"policy": {"amp": True, "batch_size": 128}}})
+    assert preset.train.amp
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    monkeypatch.setattr(stereonav.cpu, "has_native_bf16", lambda: True)
+    assert _without_emulated_bf16(preset) is preset
+    monkeypatch.setattr(stereonav.cpu, "has_native_bf16", lambda: False)
+    off = _without_emulated_bf16(preset).train
+    assert not off.amp and off.stage_overrides["policy"] == {"amp": False, "batch_size": 128}

@@ -219,6 +219,22 @@ def test_frame_stride_rotates_so_stride_epochs_see_every_frame_once(tmp_path):
     assert [r["train_samples"] for r in summary["history"]] == [8, 8, 7]
 
 
+def test_a_stage_override_sets_that_stage_s_stride_and_lr_only(tmp_path, monkeypatch):
+    import stereonav.train.trainer as trainer_module
+
+    train, val = ToyData(24, seed=1), ToyData(8, seed=2)
+    cfg = TrainConfig(batch_size=4, frame_stride=3, lr=1e-2, progress=False,
+                      stage_overrides={"policy": {"frame_stride": 1, "lr": 1e-3, "lr_schedule": "cosine"}})
+    lrs: list[float] = []
+    original = trainer_module.epoch_lr
+    monkeypatch.setattr(trainer_module, "epoch_lr", lambda c, e, n: lrs.append(original(c, e, n)) or lrs[-1])
+    torch.manual_seed(0)
+    summary = fit(ToyModel(), toy_stages((2, 2, 1)), lambda stage: (train, val), cfg, tmp_path)
+    assert [(r["stage"], r["train_samples"]) for r in summary["history"]] == [
+        ("perception", 8), ("perception", 8), ("policy", 24), ("policy", 24), ("joint", 8)]
+    assert lrs == pytest.approx([1e-2, 1e-2, 1e-3, 0.5e-3, 1e-2])
+
+
 def test_a_last_batch_of_one_sample_is_dropped(tmp_path):
     # BatchNorm cannot train on one sample: 9 samples in batches of 4 train on 8
     train, val = _Recording(ToyData(9, seed=1)), ToyData(8, seed=2)

@@ -44,8 +44,11 @@ def data(tmp_path_factory) -> Path:
 
 
 def _train(data: Path, out: Path, *extra: str) -> int:
-    # Synthetic scenes have no map to replay the expert's waypoints on (the 'ours' recipe guides gt-grid).
-    unguided = ["--model-option", "guidance=none"] if extra[0] == "gt-grid" else []
+    # Synthetic scenes have no map to replay the expert's waypoints on (the 'ours' recipe guides the
+    # methods with voxels to map: gt-grid, sgbm, snn).
+    from stereonav.methods import get_method
+
+    unguided = ["--model-option", "guidance=none"] if get_method(extra[0]).guide is not None else []
     return main(["train", "--method", extra[0], "--data", str(data), "--preset", "smoke", "--out", str(out),
                  "--no-progress", *unguided, *extra[1:]])
 

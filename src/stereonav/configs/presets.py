@@ -109,6 +109,33 @@ class TrainConfig:
     """Show a tqdm progress bar per epoch (on rank 0 only)."""
     keep_stage_checkpoints: bool = True
     """Keep the weights at the end of each stage (``checkpoints/stage-<name>.pt``)."""
+    stage_overrides: dict = field(default_factory=dict)
+    """Optimisation fields that differ in one stage, ``{stage: {field: value}}`` (only
+    ``STAGE_FIELDS``; epochs are each stage's own fields). The ``ours`` recipe gives SNN's policy
+    stage, which reads ground-truth grids alone, the optimisation of ``gt-grid`` (docs/policy.md)."""
+
+    def __post_init__(self) -> None:
+        from stereonav.methods.spec import STAGE_NAMES
+
+        for stage, fields in self.stage_overrides.items():
+            if stage not in STAGE_NAMES:
+                raise ValueError(f"stage_overrides: unknown stage {stage!r}; expected one of {', '.join(STAGE_NAMES)}")
+            if not isinstance(fields, dict):
+                raise ValueError(f"stage_overrides[{stage!r}] must be a mapping of fields, got {fields!r}")
+            unknown = set(fields) - set(STAGE_FIELDS)
+            if unknown:
+                raise ValueError(f"stage_overrides[{stage!r}]: {', '.join(sorted(unknown))} cannot differ per stage; "
+                                 f"choose from {', '.join(STAGE_FIELDS)}")
+
+    def for_stage(self, stage: str) -> TrainConfig:
+        """This config with ``stage``'s overrides applied (itself when it has none)."""
+        fields = self.stage_overrides.get(stage)
+        return dataclasses.replace(self, stage_overrides={}, **fields) if fields else self
+
+
+STAGE_FIELDS = ("batch_size", "lr", "weight_decay", "lr_schedule", "frame_stride", "amp", "grad_clip",
+                "bn_recalibration_samples")
+"""The :class:`TrainConfig` fields a stage may set for itself (``TrainConfig.stage_overrides``)."""
 
 
 @dataclass(frozen=True)
@@ -160,6 +187,12 @@ def _smoke() -> Preset:
     )
 
 
+CPU_SNN_PERCEPTION = {"extractor_blocks": [1, 4, 1, 1], "fc_hidden": 128, "input_scale": 2, "latent_norm": True,
+                      "perception_loss": "iou+bce"}
+"""The ``cpu`` preset's SNN perception: 1 + 4 + 1 + 1 extractor blocks, FC 128, the pair pooled ×2, a
+LayerNorm on the latent, soft IoU + weighted BCE (5.2× the authors' training speed here)."""
+
+
 def _cpu() -> Preset:
     # Sized from measurements on the 2-core machine (docs/training.md): the SNN perception step
     # trains ~2.5 samples/s in bf16 at 336×188, so an epoch is ~1000 samples (every 10th frame of
@@ -170,7 +203,9 @@ def _cpu() -> Preset:
         "fewer demonstrations and epochs than the paper",
         data=DataConfig(resolution=(336, 188), episodes_per_scene=40, max_steps=500),
         train=TrainConfig(
-            perception_epochs=5,
+            # The slim SNN (below) trains ~4.8 samples/s here: 20 epochs of every 10th frame are two
+            # passes over the data in ~75 min, the time the authors' design took for half a pass.
+            perception_epochs=20,
             policy_epochs=20,
             joint_epochs=4,
             depth_epochs=5,
@@ -179,11 +214,14 @@ def _cpu() -> Preset:
             frame_stride=10,
             val_frame_stride=20,
             amp=True,
+            stage_overrides={"perception": {"lr_schedule": "cosine"}},
         ),
         # MobileStereoNet-3D as published costs ~6 s per 336×188 pair here (1 thread), i.e. ~6 h for
         # the evaluation alone; matching the pair at half resolution (~0.2 s) keeps the whole
         # reproduction inside 8 h. The paper preset runs it as published.
-        model=ModelConfig(method_options={"stereo-depth": {"stereo_scale": 0.5}}),
+        # SNN: the slim perception measured for the CPU budget (docs/training.md, "Perception at a CPU
+        # budget"); the authors' design is the model config's default and the paper preset's.
+        model=ModelConfig(method_options={"stereo-depth": {"stereo_scale": 0.5}, "snn": dict(CPU_SNN_PERCEPTION)}),
         eval=EvalConfig(episodes_per_scene=10, max_steps=500),
     )
 

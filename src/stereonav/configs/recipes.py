@@ -9,10 +9,11 @@ optimisation: a batch of 128 stereo pairs does not fit this machine's memory for
 * ``paper`` — the paper's policy: memoryless, MSE regression of (v, ω), BatchNorm, the preset's
   optimisation (the ``cpu`` preset: batch 8, every 10th frame, 20 epochs, lr 1e-3 constant).
 * ``ours`` — what the lever study measured to work (docs/policy.md): LayerNorm instead of
-  BatchNorm, a classification head over joint (v, ω) bins, and on ground-truth grids waypoint
-  guidance (the policy also reads a waypoint on the planner's A* path over its odometry-fused
-  map: :mod:`stereonav.expert.guidance`) and batches of 128 over every frame with a cosine
-  schedule and weight decay.
+  BatchNorm, a classification head over joint (v, ω) bins, waypoint guidance for every method
+  with voxels to map (the policy also reads a waypoint on the planner's A* path over its
+  odometry-fused map: :mod:`stereonav.expert.guidance`), and for training on ground-truth grids
+  (``gt-grid``, and SNN's policy stage) batches of 128 over every frame with a cosine schedule
+  and weight decay.
 """
 
 from __future__ import annotations
@@ -33,11 +34,14 @@ class PolicyRecipe:
     description: str
     model: dict = field(default_factory=dict)
     """Model config fields for every method (``head``, ``norm``, ...)."""
-    grid_model: dict = field(default_factory=dict)
-    """Model config fields for :func:`grid_methods` only (e.g. ``memory``, which fuses ground-truth grids)."""
+    guide_model: dict = field(default_factory=dict)
+    """Model config fields for the methods with voxels to map (``MethodSpec.guide``: ``gt-grid``,
+    ``sgbm``, ``snn``), e.g. ``guidance``."""
     grid_train: dict = field(default_factory=dict)
-    """TrainConfig fields for :func:`grid_methods` only, per preset name (the ``smoke`` preset, sized for
-    tests, keeps its own)."""
+    """TrainConfig fields for training on ground-truth grids alone, per preset name (the ``smoke``
+    preset, sized for tests, keeps its own): the whole run of :func:`grid_methods`, and the
+    stages of other methods that read ground-truth grids alone (SNN's ``policy`` stage, through
+    ``TrainConfig.stage_overrides``; its epoch fields apply as they are)."""
 
 
 RECIPES: dict[str, PolicyRecipe] = {
@@ -47,7 +51,7 @@ RECIPES: dict[str, PolicyRecipe] = {
         "LayerNorm, joint (v, ω) classification; on ground-truth grids waypoint guidance and batch 128 over "
         "every frame, cosine lr, weight decay 1e-4, 8 epochs",
         model={"norm": "layer", "head": "classification"},
-        grid_model={"guidance": "waypoint"},
+        guide_model={"guidance": "waypoint"},
         grid_train={preset: {"batch_size": 128, "frame_stride": 1, "lr_schedule": "cosine", "weight_decay": 1e-4,
                              "policy_epochs": 8, "amp": False} for preset in ("cpu", "paper")},
     ),
@@ -63,11 +67,42 @@ def get_recipe(name: str) -> PolicyRecipe:
         raise ValueError(f"unknown policy recipe {name!r}; choose one of {', '.join(RECIPES)}") from None
 
 
+def grid_stages(method: str) -> tuple[str, ...]:
+    """The stages of ``method`` that read ground-truth grids and no images (SNN's ``policy``)."""
+    from stereonav.constants import DEPTH, LEFT, RIGHT, VOXELS
+    from stereonav.methods import get_method
+
+    images = {LEFT, RIGHT, DEPTH}
+    return tuple(s.name for s in get_method(method).stages if VOXELS in s.keys and not images & set(s.keys))
+
+
 def apply_recipe(preset, method: str, recipe: str | PolicyRecipe, train_overrides: dict | None = None,
                  model_overrides: dict | None = None):
-    """``preset`` with ``recipe`` applied for ``method``; the explicit overrides win over the recipe."""
+    """``preset`` with ``recipe`` applied for ``method``; the explicit overrides win over the recipe.
+
+    The explicit ``train_overrides`` (the command line's flags) win over the recipe's stage
+    settings too: ``--batch-size 8`` is the batch of every stage.
+    """
+    from stereonav.configs.presets import STAGE_FIELDS
+    from stereonav.methods import get_method
+
     recipe = get_recipe(recipe) if isinstance(recipe, str) else recipe
     grid = method in grid_methods()
-    options = {**recipe.model, **(recipe.grid_model if grid else {}), **preset.model.options, **(model_overrides or {})}
-    train = {**(recipe.grid_train.get(preset.name, {}) if grid else {}), **(train_overrides or {})}
+    guided = get_method(method).guide is not None
+    options = {**recipe.model, **(recipe.guide_model if guided else {}), **preset.model.options,
+               **(model_overrides or {})}
+    grid_train = recipe.grid_train.get(preset.name, {})
+    explicit = train_overrides or {}
+    if grid:
+        train = {**grid_train, **explicit}
+    else:
+        names = grid_stages(method) if grid_train else ()
+        train = {k: v for k, v in grid_train.items() if k.endswith("_epochs")} if names else {}
+        stage_fields = {k: v for k, v in grid_train.items() if k in STAGE_FIELDS and k not in explicit}
+        stages = dict(preset.train.stage_overrides)
+        for name in names:
+            stages[name] = {**stage_fields, **stages.get(name, {})}
+        if names:
+            train["stage_overrides"] = stages
+        train.update(explicit)
     return preset.replace(train=train, model=dict(options=options), recipe=recipe.name)

@@ -239,8 +239,25 @@ def _train_run(out: Path, r: Run, preset, recipe: str) -> None:
     run_preset = apply_recipe(preset, r.method, r.recipe or recipe)
     if r.seed is not None:
         run_preset = run_preset.replace(train={"seed": r.seed})
+    run_preset = _without_emulated_bf16(run_preset)
     train_method(method=r.method, data=out / "data", out=run_dir, preset=run_preset, modular=r.modular,
                  grid_n=r.grid_n, resume=(run_dir / "config.json").exists())
+
+
+def _without_emulated_bf16(preset):
+    """``preset`` with bf16 autocast off on a CPU-only machine that would emulate it (as ``stereonav train``)."""
+    import torch
+
+    from stereonav.cpu import has_native_bf16
+
+    stages = preset.train.stage_overrides
+    if torch.cuda.is_available() or has_native_bf16() or not (preset.train.amp or any(
+            f.get("amp") for f in stages.values())):
+        return preset
+    _say("bf16 off: this CPU has neither AMX-BF16 nor AVX512-BF16, so bf16 autocast would be emulated "
+         "and slower than fp32 (docs/training.md)")
+    stages = {name: {**f, "amp": False} if "amp" in f else f for name, f in stages.items()}
+    return preset.replace(train={"amp": False, "stage_overrides": stages})
 
 
 def _evaluate_run(out: Path, r: Run, preset, progress: bool) -> None:

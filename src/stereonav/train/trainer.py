@@ -510,7 +510,8 @@ def fit(
     state is saved; ``resume=True`` continues) — for time-sliced jobs and the resume tests.
     The caller seeds torch before building the model and writes ``config.json``.
 
-    Per stage: set it up (:func:`_set_stage_up`), then per epoch train and validate
+    Per stage: set it up (:func:`_set_stage_up`) with the stage's optimisation
+    (``cfg.for_stage``: ``TrainConfig.stage_overrides``), then per epoch train and validate
     (:func:`_train_epoch`) and save (:func:`_save_epoch`); at the stage's end its checkpoint and
     the curves; at the run's end ``model.pt``.
     """
@@ -540,7 +541,8 @@ def fit(
         here = pending if si == start.stage else None  # the saved state, when it resumes in this stage
         if here is not None and start.epoch == 0:
             restore_rng(here["rng"])  # a stage boundary: the uninterrupted run sets up from here too
-        setup = _set_stage_up(raw_model, stage, si, datasets, cfg, dist, set_stage)
+        stage_cfg = cfg.for_stage(stage.name)  # TrainConfig.stage_overrides
+        setup = _set_stage_up(raw_model, stage, si, datasets, stage_cfg, dist, set_stage)
         first_epoch = 0
         if here is not None and start.epoch > 0:
             setup.optimizer.load_state_dict(here["optimizer"])
@@ -552,7 +554,7 @@ def fit(
             if stop_after_epochs is not None and epochs_this_run >= stop_after_epochs:
                 stopped = True
                 break
-            record = _train_epoch(raw_model, setup, stage, si, epoch, stage_offsets[si] + epoch + 1, cfg, dist)
+            record = _train_epoch(raw_model, setup, stage, si, epoch, stage_offsets[si] + epoch + 1, stage_cfg, dist)
             history.append(record)
             epochs_this_run += 1
             if dist.is_main:
