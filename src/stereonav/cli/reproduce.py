@@ -20,7 +20,8 @@ def configure(p: argparse.ArgumentParser) -> None:
                    help=f"train/evaluate only these runs ({trained}; {evaluated}: evaluated only, "
                         "planner-snn on the snn run's model)")
     p.add_argument("--list-runs", action="store_true",
-                   help="print the names of the runs to train, one a line, and exit (scripts/reproduce_worker.sh)")
+                   help="print the runs, one a line, and exit (scripts/reproduce_worker.sh): the trained ones, "
+                        "then the evaluated-only ones, each followed by the run whose model it reads, if any")
     p.add_argument("--threads", type=int, default=None,
                    help="torch threads per process (speed only; 1 when two reproductions share the cores)")
     from stereonav.configs.recipes import DEFAULT_RECIPE, RECIPE_NAMES
@@ -43,8 +44,10 @@ def run(args: argparse.Namespace) -> int:
     from stereonav.pipeline.reproduce import reproduce
 
     all_runs = reproduction_runs()
-    if args.list_runs:
-        print("\n".join(r.name for r in all_runs if r.trained))
+    if args.list_runs:  # the trained runs, then the evaluated-only ones (each with the run it reads, if any)
+        print("\n".join([r.name for r in all_runs if r.trained] +
+                        [f"{r.name} {r.checkpoint_from}" if r.checkpoint_from else r.name
+                         for r in all_runs if not r.trained]))
         return 0
     if args.out is None:
         raise StereoNavError("--out is required")
