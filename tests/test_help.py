@@ -52,3 +52,40 @@ def test_flags_do_not_print_their_internal_value():
         assert "default" not in blocks[flag].lower(), blocks[flag]
     bench = _option_blocks(_subparsers()["bench"].format_help())
     assert all("(default" not in b for b in bench if b.startswith(("--sim", "--models"))), bench
+
+
+def test_train_model_options_lists_the_method_s_config_fields_and_exits(capsys):
+    from stereonav.cli.main import main
+
+    with pytest.raises(SystemExit) as stop:  # no --data / --out needed, as for --help
+        main(["train", "--method", "snn", "--model-options"])
+    assert stop.value.code == 0
+    text = capsys.readouterr().out
+    assert "--method snn (SNNConfig" in text
+    assert "disparity_loss_weight = 0.0  (float)" in text and "auxiliary loss on the cost volume" in text
+    assert "guidance = 'none'" in text  # a field of the shared base config, with its docstring
+    assert "camera =" not in text  # set from the dataset, not an option
+    assert "the cpu preset with the ours recipe sets: extractor_blocks=[1, 4, 1, 1]" in text
+
+
+def test_field_docs_read_each_field_s_docstring_through_the_bases():
+    from dataclasses import dataclass, field
+
+    from stereonav.configs.fields import field_docs
+
+    @dataclass
+    class Base:
+        a: int = 1
+        """The a."""
+        b: list = field(default_factory=lambda: [2])
+
+    @dataclass
+    class Child(Base):
+        c: str = "x"
+        """The c,
+        over two lines."""
+
+    docs = {f.name: (f.default, f.doc) for f in field_docs(Child)}
+    assert docs == {"a": (1, "The a."), "b": ([2], ""), "c": ("x", "The c,\nover two lines.")}
+    with pytest.raises(TypeError):
+        field_docs(int)

@@ -30,6 +30,40 @@ def _key_value(text: str) -> tuple[str, object]:
     return key.strip(), parsed
 
 
+class _ModelOptionsHelp(argparse.Action):
+    """``--model-options``: print the fields of the model config of ``--method`` (given before it) and exit."""
+
+    def __init__(self, option_strings, dest, **kwargs):
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from stereonav.methods import learned_methods
+
+        method = getattr(namespace, "method", None)
+        print(model_options_text(method) if method else "\n\n".join(
+            model_options_text(m) for m in learned_methods()))
+        parser.exit()
+
+
+def model_options_text(method: str, preset: str = "cpu", recipe: str | None = None) -> str:
+    """The ``--model-option`` keys of ``method``: each field's default and docstring, then what the
+    ``preset`` with ``recipe`` sets."""
+    from stereonav.configs.fields import field_docs, format_field_docs
+    from stereonav.configs.presets import get_preset
+    from stereonav.configs.recipes import DEFAULT_RECIPE, apply_recipe
+    from stereonav.methods import get_method, resolve
+
+    cls = resolve(get_method(method).config)
+    body = format_field_docs(field_docs(cls), skip=("camera", "grid", "stage"))
+    recipe = recipe or DEFAULT_RECIPE
+    p = get_preset(preset)
+    resolved = apply_recipe(p, method, recipe)
+    sets = {**p.model.method_options.get(method, {}), **resolved.model.options}
+    sets_text = ", ".join(f"{k}={v!r}" for k, v in sets.items()) or "nothing"
+    return (f"--model-option KEY=VALUE for --method {method} ({cls.__name__}; values are JSON where they parse):\n"
+            f"{body}\n(the {preset} preset with the {recipe} recipe sets: {sets_text})")
+
+
 def configure(p: argparse.ArgumentParser) -> None:
     from stereonav.configs.presets import PRESET_NAMES  # light: dataclasses only
     from stereonav.methods import learned_methods
@@ -72,7 +106,11 @@ def configure(p: argparse.ArgumentParser) -> None:
                    help="torch intra-op threads (default: one per core; 1 is faster on a busy shared machine)")
     p.add_argument("--num-workers", type=int, default=None, help="DataLoader workers (default: the preset's)")
     p.add_argument("--model-option", type=_key_value, action="append", default=[], metavar="KEY=VALUE",
-                   help="a field of the method's model config (e.g. resnet_weights=/path/r18.pth); repeatable")
+                   help="a field of the method's model config (e.g. resnet_weights=/path/r18.pth); repeatable; "
+                        "--model-options lists them")
+    p.add_argument("--model-options", action=_ModelOptionsHelp,
+                   help="list the model-config fields of --method (put it after --method), with their defaults "
+                        "and what the cpu preset sets, and exit")
     p.add_argument("--resnet-weights", type=Path, default=None, metavar="PATH",
                    help="resnet: a local torchvision ImageNet ResNet-18 state dict (none can be downloaded "
                         "here); the same as --model-option resnet_weights=PATH")

@@ -32,6 +32,7 @@ class PolicyConfig:
     hidden: tuple[int, int, int] = (256, 128, 64)
     """Hidden widths of the policy MLP's first three FC layers."""
     goal_features: int = 16
+    """Width of the goal encoder's output h_g (the paper's 16)."""
     norm: str = "batch"
     """Normalisation after each hidden FC layer of the policy MLP: ``batch`` (BatchNorm1d, the
     paper), ``layer`` (LayerNorm) or ``none`` (docs/policy.md)."""

@@ -21,8 +21,11 @@ class SNNConfig(PolicyConfig):
     plane_step: int = 4
     """A cost-volume level every ``plane_step`` voxels of depth (the authors' 4)."""
     max_disparity: float = 192.0
+    """Disparities above this (full-resolution pixels) get no cost-volume level (the authors' 192)."""
     latent_dim: int = 128
+    """Width of the perception's latent between the cost encoder and the voxel decoder."""
     encoder_pool: tuple[int, int] = (3, 7)
+    """(H, W) the cost encoder's map is average-pooled to before its FC layers (the authors' size)."""
     level_weights: tuple[float, ...] | None = None
     """Weights of the IoU terms, coarse → fine; None = equal, summing to 1 (the authors' 0.25 × 4)."""
     extractor_blocks: tuple[int, int, int, int] = AUTHORS_EXTRACTOR_BLOCKS
