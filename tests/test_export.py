@@ -129,7 +129,12 @@ def test_runtime_benchmark_times_every_runtime_against_eager():
     assert set(lat) == set(RUNTIMES)
     assert lat["eager_fp32"]["ratio_to_eager_fp32"] == 1.0
     timed = [r for r in RUNTIMES if not isinstance(lat[r], str)]  # openvino is optional: "unavailable: …"
-    assert set(RUNTIMES) - set(timed) <= {"openvino"}
+    assert set(RUNTIMES) - set(timed) <= {"openvino", "opt_bf16"}
+    from stereonav.cpu import has_amx_bf16
+
+    assert ("opt_bf16" in timed) == has_amx_bf16()  # emulated bf16 is skipped, and says so
+    if not has_amx_bf16():
+        assert lat["opt_bf16"].startswith("skipped: no AMX-BF16")
     assert all(lat[r]["hz"] > 0 and lat[r]["rounds"] == 1 for r in timed)
     table = format_table({"threads": 2, "load_average_start": 1.0, "load_average_end": 1.0,
                           "rows": [{"model": "m", "resolution": "96x54", "latency": lat}]})

@@ -88,6 +88,11 @@ def time_runtimes(source: dict, rounds: int = 3, calls: int = 10, threads: int =
             for name in ("onnx", "openvino"):
                 out[name] = f"unavailable: {str(exc).splitlines()[0]}"
                 live.remove(name)
+        from stereonav.cpu import has_amx_bf16
+
+        if not has_amx_bf16():  # emulated: ~10× slower than fp32, and LearnedAgent never picks it
+            out["opt_bf16"] = "skipped: no AMX-BF16 on this CPU (bf16 is emulated; eval runs fp32 here)"
+            live.remove("opt_bf16")
         try:
             import openvino  # noqa: F401
         except ImportError:
