@@ -53,7 +53,10 @@ def model_options_text(method: str, preset: str = "cpu", recipe: str | None = No
     from stereonav.configs.recipes import DEFAULT_RECIPE, apply_recipe
     from stereonav.methods import get_method, resolve
 
-    cls = resolve(get_method(method).config)
+    target = get_method(method).config
+    if target is None:  # learned methods all have one; the planner and the expert take no --model-option
+        return f"--method {method} has no model config"
+    cls = resolve(target)
     body = format_field_docs(field_docs(cls), skip=("camera", "grid", "stage"))
     recipe = recipe or DEFAULT_RECIPE
     p = get_preset(preset)
