@@ -1,4 +1,4 @@
-"""What this CPU can do in bf16, read from the kernel's CPU flags (no torch import).
+"""What this CPU can do in bf16, read from the kernel's CPU flags (torch only to ask whether there is CUDA).
 
 bf16 autocast pays off only where the CPU computes bf16 natively. Without AMX-BF16 or AVX512-BF16
 it is emulated and measured 2.4× slower than fp32 in training (docs/training.md); inference uses
@@ -32,3 +32,20 @@ def has_amx_bf16(cpuinfo: str = CPUINFO) -> bool:
     """AMX-BF16: bf16 inference is faster than fp32. Unknown flags count as no."""
     flags = cpu_flags(cpuinfo)
     return flags is not None and "amx_bf16" in flags
+
+
+EMULATED_BF16 = ("this CPU has neither AMX-BF16 nor AVX512-BF16, so bf16 autocast is emulated and slower than "
+                 "fp32 (docs/training.md)")
+"""Why training turns the preset's bf16 off here (``stereonav train`` and ``stereonav reproduce`` say it)."""
+
+
+def bf16_emulated_in_training(device: str = "auto") -> bool:
+    """Training on ``device`` (``cpu``, ``cuda``, or ``auto``: CUDA when there is one) would emulate bf16."""
+    if device == "cuda":
+        return False
+    if device != "cpu":
+        import torch  # only here: the rest of this module reads /proc alone
+
+        if torch.cuda.is_available():
+            return False
+    return not has_native_bf16()

@@ -59,9 +59,7 @@ def model_options_text(method: str, preset: str = "cpu", recipe: str | None = No
     cls = resolve(target)
     body = format_field_docs(field_docs(cls), skip=("camera", "grid", "stage"))
     recipe = recipe or DEFAULT_RECIPE
-    p = get_preset(preset)
-    resolved = apply_recipe(p, method, recipe)
-    sets = {**p.model.method_options.get(method, {}), **resolved.model.options}
+    sets = apply_recipe(get_preset(preset), method, recipe).model.options_for(method)
     sets_text = ", ".join(f"{k}={v!r}" for k, v in sets.items()) or "nothing"
     return (f"--model-option KEY=VALUE for --method {method} ({cls.__name__}; values are JSON where they parse):\n"
             f"{body}\n(the {preset} preset with the {recipe} recipe sets: {sets_text})")
@@ -135,7 +133,7 @@ def configure(p: argparse.ArgumentParser) -> None:
 def resolve_preset(args: argparse.Namespace):
     """The preset with the command line's overrides applied (what config.json records)."""
     from stereonav.configs import get_preset
-    from stereonav.cpu import has_native_bf16
+    from stereonav.cpu import EMULATED_BF16, bf16_emulated_in_training
 
     preset = get_preset(args.preset)
     train: dict = {}
@@ -155,10 +153,9 @@ def resolve_preset(args: argparse.Namespace):
             train[name] = getattr(args, arg)
     if not args.progress:
         train["progress"] = False
-    if args.amp is None and preset.train.amp and _runs_on_cpu(args.device) and not has_native_bf16():
+    if args.amp is None and preset.train.amp and bf16_emulated_in_training(args.device):
         train["amp"] = False
-        print("stereonav train: bf16 off: this CPU has neither AMX-BF16 nor AVX512-BF16, so bf16 autocast is "
-              "emulated and slower than fp32 (docs/training.md); --amp forces it", file=sys.stderr)
+        print(f"stereonav train: bf16 off: {EMULATED_BF16}; --amp forces it", file=sys.stderr)
     options = dict(args.model_option)
     if args.resnet_weights is not None:
         if args.method != "resnet":
@@ -175,16 +172,6 @@ def resolve_preset(args: argparse.Namespace):
         return apply_overrides(preset, args.set)
     except ValueError as exc:
         raise SystemExit(f"stereonav train: error: --set: {exc}") from None
-
-
-def _runs_on_cpu(device: str) -> bool:
-    if device == "cpu":
-        return True
-    if device == "cuda":
-        return False
-    import torch
-
-    return not torch.cuda.is_available()
 
 
 def run(args: argparse.Namespace) -> int:

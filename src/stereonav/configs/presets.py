@@ -55,6 +55,10 @@ class ModelConfig:
     ``train --model-option``, win over them), e.g. the
     ``cpu`` preset's ``{"stereo-depth": {"stereo_scale": 0.5}}``."""
 
+    def options_for(self, method: str) -> dict:
+        """The model-config fields this preset sets for ``method``: its ``method_options``, then ``options``."""
+        return {**self.method_options.get(method, {}), **self.options}
+
 
 @dataclass(frozen=True)
 class TrainConfig:
@@ -194,9 +198,8 @@ LayerNorm on the latent, soft IoU + weighted BCE (5.2× the authors' training sp
 
 
 def _cpu() -> Preset:
-    # Sized from measurements on the 2-core machine (docs/training.md): the SNN perception step
-    # trains ~2.5 samples/s in bf16 at 336×188, so an epoch is ~1000 samples (every 10th frame of
-    # ~10k, rotating) ≈ 7 min; the SNN recipe is then ≈ 1.5 h.
+    # Sized from measurements on the 2-core machine (docs/training.md): an image epoch is ~1000
+    # samples (every 10th frame of ~10k, rotating).
     return Preset(
         name="cpu",
         description="the default: the whole reproduction on 2 CPU cores in a few hours, 336×188, "

@@ -95,14 +95,13 @@ def apply_recipe(preset, method: str, recipe: str | PolicyRecipe, train_override
     explicit = train_overrides or {}
     if grid:
         train = {**grid_train, **explicit}
-    else:
-        names = grid_stages(method) if grid_train else ()
-        train = {k: v for k, v in grid_train.items() if k.endswith("_epochs")} if names else {}
+    elif names := grid_stages(method) if grid_train else ():
+        # the grid settings for those stages only, under the preset's own stage settings and the flags
         stage_fields = {k: v for k, v in grid_train.items() if k in STAGE_FIELDS and k not in explicit}
-        stages = dict(preset.train.stage_overrides)
-        for name in names:
-            stages[name] = {**stage_fields, **stages.get(name, {})}
-        if names:
-            train["stage_overrides"] = stages
-        train.update(explicit)
+        own = preset.train.stage_overrides
+        stages = {**own, **{name: {**stage_fields, **own.get(name, {})} for name in names}}
+        epochs = {k: v for k, v in grid_train.items() if k.endswith("_epochs")}
+        train = {**epochs, "stage_overrides": stages, **explicit}
+    else:
+        train = dict(explicit)
     return preset.replace(train=train, model=dict(options=options), recipe=recipe.name)

@@ -246,16 +246,12 @@ def _train_run(out: Path, r: Run, preset, recipe: str) -> None:
 
 def _without_emulated_bf16(preset):
     """``preset`` with bf16 autocast off on a CPU-only machine that would emulate it (as ``stereonav train``)."""
-    import torch
-
-    from stereonav.cpu import has_native_bf16
+    from stereonav.cpu import EMULATED_BF16, bf16_emulated_in_training
 
     stages = preset.train.stage_overrides
-    if torch.cuda.is_available() or has_native_bf16() or not (preset.train.amp or any(
-            f.get("amp") for f in stages.values())):
+    if not (preset.train.amp or any(f.get("amp") for f in stages.values())) or not bf16_emulated_in_training():
         return preset
-    _say("bf16 off: this CPU has neither AMX-BF16 nor AVX512-BF16, so bf16 autocast would be emulated "
-         "and slower than fp32 (docs/training.md)")
+    _say(f"bf16 off: {EMULATED_BF16}")
     stages = {name: {**f, "amp": False} if "amp" in f else f for name, f in stages.items()}
     return preset.replace(train={"amp": False, "stage_overrides": stages})
 

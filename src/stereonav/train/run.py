@@ -90,7 +90,7 @@ def build_training_model(method: str, preset: Preset, camera, grid, grid_n: int)
     from stereonav.policy import build_model
 
     overrides = {"camera": camera, "grid": grid, "policy_grid": grid_n, "alpha": preset.model.alpha,
-                 **preset.model.method_options.get(method, {}), **preset.model.options}
+                 **preset.model.options_for(method)}
     from stereonav.errors import ConfigError
 
     try:
