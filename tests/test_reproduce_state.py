@@ -88,6 +88,16 @@ def test_bad_thread_and_step_counts_are_refused_before_anything_is_written(tmp_p
     assert not (tmp_path / "r").exists() and not (tmp_path / "e").exists()
 
 
+def test_a_bad_set_value_is_a_one_line_error_before_anything_is_written(tmp_path, capsys):
+    from stereonav.cli.main import main
+
+    out = tmp_path / "r"
+    assert main(["reproduce", "--preset", "smoke", "--out", str(out),
+                 "--set", 'train.stage_overrides={"policy": {"policy_epochs": 1}}']) == 2
+    assert "policy_epochs cannot differ per stage" in capsys.readouterr().err
+    assert not out.exists()
+
+
 def test_seeds_add_copies_of_the_cheap_runs_and_a_seed_table(tmp_path):
     import json
 

@@ -53,6 +53,9 @@ def run(args: argparse.Namespace) -> int:
         raise StereoNavError("--out is required")
     if args.threads is not None and args.threads < 1:
         raise StereoNavError("--threads must be at least 1")
+    from stereonav.cli.options import resolve_preset
+
+    resolve_preset(args.preset, args.set)  # a bad --set is a one-line error before anything is written
     runs = all_runs
     if args.only:
         known = {r.name for r in all_runs}
