@@ -155,11 +155,15 @@ class MobileFeatureExtractor(nn.Module):
         return nn.Sequential(*layers)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        x = self.layer1(self.stem(x))  # (B, 32, H/2, W/2)
-        l2 = self.layer2(x)  # (B, w2, H/4, W/4)
+        return self.forward_with_half(x)[1]
+
+    def forward_with_half(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The 1/2-scale map after stage 1 (B, 32, H/2, W/2), and :meth:`forward`'s output."""
+        half = self.layer1(self.stem(x))  # (B, 32, H/2, W/2)
+        l2 = self.layer2(half)  # (B, w2, H/4, W/4)
         l3 = self.layer3(l2)  # (B, w3, H/4, W/4)
         l4 = self.layer4(l3)  # (B, w4, H/4, W/4)
-        return torch.cat((l2, l3, l4), dim=1)  # (B, w2 + w3 + w4, H/4, W/4)
+        return half, torch.cat((l2, l3, l4), dim=1)  # (B, w2 + w3 + w4, H/4, W/4)
 
 
 def images_to_tensor(images: torch.Tensor, name: str = "image") -> torch.Tensor:

@@ -13,6 +13,7 @@ from stereonav.geometry.grid import GridSpec
 SUPPORTED_OUTPUT_GRIDS = (4, 8, 16, 32, 64)
 AUTHORS_EXTRACTOR_BLOCKS = (3, 16, 3, 3)
 SLIM_EXTRACTOR_BLOCKS = (1, 4, 1, 1)
+VOXEL_DECODERS = ("latent", "lift")
 
 
 @dataclass
@@ -55,6 +56,16 @@ class StereoVoxelNetConfig:
     latent's scale: the FC stack has no normalisation and the decoder's BatchNorms make the loss
     blind to that scale, so it drifts (a first-stage running variance of 2.9·10⁷ after the ``cpu``
     reproduction) and the eval-mode statistics lag the train-mode ones."""
+    voxel_decoder: str = "latent"
+    """How the voxels are drawn. ``latent`` (the authors'): the sparse cost volume → a 2-D encoder
+    → a 128-d latent → a 3-D transposed-conv decoder. ``lift``: every voxel centre is projected
+    into both images and the correlation of the features there goes through a small 3-D U-Net
+    (``lift.py``, docs/models.md); needs a 64³ output grid."""
+    lift_half_matching: bool = False
+    """With ``lift``: match on the extractor's 1/2-scale map (after its first stage) as well, the
+    deep 1/4-scale features upsampled onto it. Twice the disparity resolution for the cost of a
+    1×1 convolution: at ``input_scale`` 2 a 64³ voxel at 2 m shifts the right image by 1/16 of a
+    1/4-scale cell, and 1/8 of a 1/2-scale one."""
 
     def __post_init__(self) -> None:
         if isinstance(self.camera, dict):
@@ -74,6 +85,12 @@ class StereoVoxelNetConfig:
             raise ValueError(f"output_grid must be one of {SUPPORTED_OUTPUT_GRIDS}, got {self.output_grid}")
         if self.output_grid > self.grid.n:
             raise ValueError(f"output_grid {self.output_grid} is finer than the grid ({self.grid.n}³)")
+        if self.voxel_decoder not in VOXEL_DECODERS:
+            raise ValueError(f"voxel_decoder must be one of {', '.join(VOXEL_DECODERS)}, got {self.voxel_decoder!r}")
+        if self.voxel_decoder == "lift" and (self.output_grid != 64 or self.grid.n != 64):
+            raise ValueError("the lift voxel decoder draws 64³ grids: it needs output_grid 64 and a 64³ grid")
+        if self.lift_half_matching and self.voxel_decoder != "lift":
+            raise ValueError("lift_half_matching needs voxel_decoder 'lift'")
         if self.plane_step < 1:
             raise ValueError(f"plane_step must be ≥ 1, got {self.plane_step}")
 
@@ -81,6 +98,20 @@ class StereoVoxelNetConfig:
     def levels(self) -> list[int]:
         return disparity_levels(self.camera, self.grid, self.plane_step, self.max_disparity,
                                 self.feature_stride * self.input_scale)
+
+    @property
+    def feature_size(self) -> tuple[int, int]:
+        """(h, w) of the extractor's maps: the image pooled by ``input_scale``, then two stride-2 stages."""
+        h, w = self.half_feature_size
+        return -(-h // 2), -(-w // 2)
+
+    @property
+    def half_feature_size(self) -> tuple[int, int]:
+        """(h, w) of the extractor's 1/2-scale map: the image pooled by ``input_scale``, then one stride-2 stem."""
+        h, w = self.camera.height, self.camera.width
+        for step in (self.input_scale, 2):
+            h, w = -(-h // step), -(-w // step)
+        return h, w
 
     @property
     def output_sizes(self) -> list[int]:
@@ -101,6 +132,8 @@ class StereoVoxelNetConfig:
             "fc_hidden": self.fc_hidden,
             "input_scale": self.input_scale,
             "latent_norm": self.latent_norm,
+            "voxel_decoder": self.voxel_decoder,
+            "lift_half_matching": self.lift_half_matching,
         }
 
     @classmethod

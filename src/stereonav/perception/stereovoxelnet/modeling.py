@@ -32,8 +32,11 @@ from torch import nn
 
 from stereonav.perception.blocks import FEATURE_CHANNELS, MobileFeatureExtractor, conv_bn
 from stereonav.perception.stereovoxelnet.configuration import StereoVoxelNetConfig
+from stereonav.perception.stereovoxelnet.lift import VoxelLift
 
 PRECONV_CHANNELS = 32
+HALF_CHANNELS = 32
+"""Channels of the extractor's 1/2-scale map (its stem and first stage)."""
 
 
 def interleave(left: torch.Tensor, right: torch.Tensor) -> torch.Tensor:
@@ -198,6 +201,14 @@ class StereoVoxelNet(nn.Module):
             nn.ReLU(inplace=True),
             nn.Conv2d(64, PRECONV_CHANNELS, 1),
         )
+        self.lift: VoxelLift | None = None
+        if self.config.voxel_decoder == "lift":
+            _init_weights(self)
+            half = self.config.half_feature_size if self.config.lift_half_matching else None
+            self.lift = VoxelLift(self.config.camera, self.config.grid, self.config.feature_size,
+                                  self.config.feature_stride * self.config.input_scale, PRECONV_CHANNELS,
+                                  half_size=half, half_channels=HALF_CHANNELS)
+            return
         self.cost_volume = SparseCostVolume(levels)
         self.encoder = CostEncoder(len(levels), self.config.latent_dim, self.config.encoder_pool,
                                    hidden=self.config.fc_hidden, latent_norm=self.config.latent_norm)
@@ -206,13 +217,18 @@ class StereoVoxelNet(nn.Module):
 
     def features(self, left: torch.Tensor, right: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Both images through the shared extractor in one batch: (B, 32, H/4s, W/4s) each, s = input_scale."""
+        return self.features_with_half(left, right)[0]
+
+    def features_with_half(self, left: torch.Tensor, right: torch.Tensor):
+        """:meth:`features`, and the extractor's 1/2-scale maps (B, 32, H/2s, W/2s) of each image."""
         b = left.shape[0]
         images = torch.cat((left, right), dim=0)  # (2B, 3, H, W)
         scale = self.config.input_scale
         if scale > 1:
             images = F.avg_pool2d(images, scale, ceil_mode=True)  # (2B, 3, ⌈H/s⌉, ⌈W/s⌉)
-        feats = self.preconv(self.feature_extraction(images))
-        return feats[:b], feats[b:]
+        half, deep = self.feature_extraction.forward_with_half(images)
+        feats = self.preconv(deep)
+        return (feats[:b], feats[b:]), (half[:b], half[b:])
 
     def forward(self, left: torch.Tensor, right: torch.Tensor, only_finest: bool = False) -> dict[int, torch.Tensor]:
         """Normalised (B, 3, H, W) × 2 → {size: (B, s, s, s)} probabilities in [0, 1]."""
@@ -220,8 +236,18 @@ class StereoVoxelNet(nn.Module):
 
     def forward_with_cost(
         self, left: torch.Tensor, right: torch.Tensor, only_finest: bool = False
-    ) -> tuple[dict[int, torch.Tensor], torch.Tensor]:
-        """:meth:`forward`, and the cost maps (B, L, H/4s, W/4s) an auxiliary disparity loss reads."""
+    ) -> tuple[dict[int, torch.Tensor], torch.Tensor | None]:
+        """:meth:`forward`, and the cost maps (B, L, H/4s, W/4s) an auxiliary disparity loss reads
+        (None with the lift decoder, which builds no cost volume)."""
+        if self.lift is not None:
+            (feat_l, feat_r), halves = self.features_with_half(left, right)
+            if tuple(feat_l.shape[-2:]) != self.config.feature_size:
+                raise ValueError(f"the images give {tuple(feat_l.shape[-2:])} feature maps, but the network was "
+                                 f"built for {self.config.feature_size} (camera {self.config.camera.width}×"
+                                 f"{self.config.camera.height})")
+            if not self.config.lift_half_matching:
+                halves = None
+            return self.lift(feat_l, feat_r, halves, only_finest=only_finest), None
         feat_l, feat_r = self.features(left, right)
         cost = self.cost_volume(feat_l, feat_r)  # (B, L, H/4s, W/4s)
         latent = self.encoder(cost)  # (B, 128)

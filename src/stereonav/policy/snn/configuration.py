@@ -36,6 +36,11 @@ class SNNConfig(PolicyConfig):
     """Perception runs on the images average-pooled by this factor (1, 2 or 4)."""
     latent_norm: bool = False
     """LayerNorm on the perception's latent, which keeps the decoder's BatchNorm statistics bounded."""
+    voxel_decoder: str = "latent"
+    """``latent`` (the authors' decoder from a 128-d latent) or ``lift`` (each voxel reads the
+    correlation of the stereo features where it projects; docs/models.md)."""
+    lift_half_matching: bool = False
+    """With the ``lift`` decoder: also match on the extractor's 1/2-scale map (twice the disparity resolution)."""
     perception_loss: str = "iou"
     """L_p: ``iou`` (the paper's multi-level soft IoU) or ``iou+bce`` (plus a positive-weighted
     binary cross-entropy on every level, for the 1–3 % occupancy)."""
@@ -63,6 +68,8 @@ class SNNConfig(PolicyConfig):
             raise ValueError(f"disparity_loss_weight must be ≥ 0, got {self.disparity_loss_weight}")
         if self.disparity_temperature <= 0:
             raise ValueError(f"disparity_temperature must be positive, got {self.disparity_temperature}")
+        if self.disparity_loss_weight > 0 and self.voxel_decoder == "lift":
+            raise ValueError("the disparity loss reads the cost volume, which the lift voxel decoder does not build")
         if self.level_weights is not None:
             self.level_weights = tuple(float(w) for w in self.level_weights)
             n_levels = len(self.perception_config().output_sizes)
@@ -82,4 +89,6 @@ class SNNConfig(PolicyConfig):
             fc_hidden=self.fc_hidden,
             input_scale=self.input_scale,
             latent_norm=self.latent_norm,
+            voxel_decoder=self.voxel_decoder,
+            lift_half_matching=self.lift_half_matching,
         )

@@ -82,7 +82,7 @@ class SNNModel(NavModel):
             loss_p, logs = multilevel_iou_loss(preds, voxels, self._level_weights(), bce_weight=bce_weight,
                                                bce_pos_weight=self.config.bce_pos_weight)
             logs["loss_perception"] = loss_p.detach()
-            if self.config.disparity_loss_weight > 0:
+            if self.config.disparity_loss_weight > 0 and cost is not None:
                 loss_d, accuracy = self._disparity_loss(batch, cost)
                 logs["disparity_ce"], logs["disparity_accuracy"] = loss_d.detach(), accuracy.detach()
                 loss_p = loss_p + self.config.disparity_loss_weight * loss_d

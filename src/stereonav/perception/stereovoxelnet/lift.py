@@ -1,0 +1,180 @@
+"""The geometric voxel decoder: every voxel reads the stereo features where it projects.
+
+StereoVoxelNet's decoder draws all 64³ voxels from one 128-d latent, so it has to learn the
+camera's projection from data. With the camera known (it is stored in every checkpoint), the
+projection can be computed instead: a voxel centre ``(x, y, z)`` in the grid frame (x left, y up
+from the floor, z forward; docs/conventions.md) lands in the left image at
+
+    u_l = cx − fx·x / z,    v = cy + fy·(h_cam − y) / z,
+
+and in the right image at ``u_r = u_l − fx·B / z``. A voxel on a surface sees the same feature in
+both images there, so the group-wise correlation of the two sampled features (GwcNet's
+measure) says how likely it is to be occupied; the 3-D network only has to sharpen and fill in.
+
+Data flow (64³, C = 32 preconv channels at ``h × w``; shapes per sample)::
+
+    feat_l, feat_r (C, h, w) ─1×1─► match (16, h, w) each, context (8, h, w) from the left
+    sample match_l at (u_l, v), match_r at (u_r, v) for the 64³ centres
+      └─ group-wise correlation, 8 groups                          ► corr (8, 64, 64, 64)
+    avg-pool 2³ (corr) ‖ context sampled at the 32³ centres, + a learnt offset per position
+      (from the voxel's coordinates and whether it is in view)
+      └─ conv 3³ ─────────────────────────────────────────────────► a (16, 32³)
+      └─ conv 3³/2, conv 3³ ──────────────────────────────────────► b (32, 16³) ─head─► 16³
+      └─ up 2³/2 (b) + a, conv 3³ ────────────────────────────────► c (16, 32³) ─head─► 32³
+      └─ up 2³/2 (c) ‖ corr, 1×1×1 ───────────────────────────────► 64³ ─► sigmoid
+    8³ = max-pool of 16³
+
+With ``lift_half_matching`` the matching map is the extractor's 1/2-scale map (after its first
+stage) through a 1×1 conv, plus the deep 16 channels upsampled onto it: twice the disparity
+resolution, the same number of samples.
+
+The 64³ head reads the 64³ correlation itself, so depth is resolved at the finest voxel even
+though the 3-D convolutions run at 32³ and 16³ (the costly part of a 3-D network on a CPU).
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from stereonav.geometry.camera import CameraSpec
+from stereonav.geometry.grid import GridSpec
+
+MATCH_CHANNELS = 16
+CORRELATION_GROUPS = 8
+CONTEXT_CHANNELS = 8
+WIDTH = 16
+FINE_CHANNELS = 4
+OCCUPIED_PRIOR_LOGIT = -2.0
+"""Heads start at sigmoid(−2) ≈ 0.12: 1–3 % of the voxels are occupied, so a start at 0.5 spends
+the first steps only on pushing everything down."""
+
+
+def projection_grid(camera: CameraSpec, grid: GridSpec, n: int, feature_size: tuple[int, int],
+                    feature_stride: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Where the centres of the ``n³`` grid land in the feature maps, as ``grid_sample`` coordinates.
+
+    Returns the left and right sampling grids, each (n·n, n, 2) in [-1, 1] (``align_corners=False``
+    over a map of ``h × w`` cells of ``feature_stride`` pixels, indexed ``[x·n + y, z]``), and the
+    in-view mask (n, n, n): 1 where the centre falls inside both images.
+    """
+    h, w = feature_size
+    size = grid.extent / n
+    c = (torch.arange(n, dtype=torch.float64) + 0.5) * size
+    x = (grid.x_min + c).view(n, 1, 1)  # left of the optical axis
+    y = c.view(1, n, 1)  # height above the floor
+    z = c.view(1, 1, n)  # forward
+    u_left = camera.cx - camera.fx * x / z  # (n, 1, n)
+    v = camera.cy + camera.fy * (camera.mount_height - y) / z  # (1, n, n)
+    u_right = u_left - camera.fx * camera.baseline / z
+    u_left, u_right, v = (t.expand(n, n, n) for t in (u_left, u_right, v))
+    covered_w, covered_h = w * feature_stride, h * feature_stride  # the maps may cover a padded image
+
+    def normalised(u: torch.Tensor) -> torch.Tensor:
+        gx = (2.0 * u + 1.0) / covered_w - 1.0
+        gy = (2.0 * v + 1.0) / covered_h - 1.0
+        return torch.stack((gx, gy), dim=-1).reshape(n * n, n, 2).float()
+
+    inside = ((u_right >= 0) & (u_left <= camera.width - 1) & (v >= 0) & (v <= camera.height - 1)).float()
+    return normalised(u_left), normalised(u_right), inside
+
+
+def _conv3(cin: int, cout: int, stride: int = 1) -> nn.Sequential:
+    return nn.Sequential(nn.Conv3d(cin, cout, 3, stride, 1, bias=False), nn.BatchNorm3d(cout), nn.ReLU(inplace=True))
+
+
+def _head(cin: int) -> nn.Conv3d:
+    head = nn.Conv3d(cin, 1, 1)
+    nn.init.constant_(head.bias, OCCUPIED_PRIOR_LOGIT)
+    return head
+
+
+class VoxelLift(nn.Module):
+    """Left/right features (B, C, h, w) → occupancy probabilities {8, 16, 32, 64: (B, s, s, s)}."""
+
+    grid_left: torch.Tensor
+    grid_right: torch.Tensor
+    grid_left_coarse: torch.Tensor
+    in_view_coarse: torch.Tensor
+    coords: torch.Tensor
+
+    def __init__(self, camera: CameraSpec, grid: GridSpec, feature_size: tuple[int, int], feature_stride: int,
+                 channels: int, half_size: tuple[int, int] | None = None, half_channels: int = 32):
+        super().__init__()
+        if grid.n != 64:
+            raise ValueError(f"the lift decoder draws a 64³ grid, got a {grid.n}³ grid spec")
+        self.n = grid.n
+        self.half_size = half_size
+        if half_size is None:
+            left, right, _ = projection_grid(camera, grid, self.n, feature_size, feature_stride)
+        else:  # the matching map is the 1/2-scale one, with the deep features upsampled onto it
+            left, right, _ = projection_grid(camera, grid, self.n, half_size, feature_stride // 2)
+            self.match_half = nn.Conv2d(half_channels, MATCH_CHANNELS, 1)
+        coarse_left, _, coarse_inside = projection_grid(camera, grid, self.n // 2, feature_size, feature_stride)
+        # Derived from the camera and grid (stored in the checkpoint), so not saved as weights.
+        self.register_buffer("grid_left", left, persistent=False)
+        self.register_buffer("grid_right", right, persistent=False)
+        self.register_buffer("grid_left_coarse", coarse_left, persistent=False)
+        self.register_buffer("in_view_coarse", coarse_inside[None, None], persistent=False)  # (1, 1, 32, 32, 32)
+        axis = torch.linspace(-1.0, 1.0, self.n // 2)
+        self.register_buffer("coords", torch.stack(torch.meshgrid(axis, axis, axis, indexing="ij"))[None],
+                             persistent=False)  # (1, 3, 32, 32, 32): the network knows height and range
+        self.match = nn.Conv2d(channels, MATCH_CHANNELS, 1)
+        self.context = nn.Conv2d(channels, CONTEXT_CHANNELS, 1)
+        # Where a voxel is (height, range, in view) matters as much as what it sees: a learnt
+        # offset per position, computed once per call from the fixed coordinates.
+        self.position = nn.Conv3d(4, CORRELATION_GROUPS + CONTEXT_CHANNELS, 1)
+        self.stem = _conv3(CORRELATION_GROUPS + CONTEXT_CHANNELS, WIDTH)
+        self.down = nn.Sequential(_conv3(WIDTH, 2 * WIDTH, stride=2), _conv3(2 * WIDTH, 2 * WIDTH))
+        self.up = nn.ConvTranspose3d(2 * WIDTH, WIDTH, 2, 2)
+        self.refine = _conv3(WIDTH, WIDTH)
+        self.up_fine = nn.ConvTranspose3d(WIDTH, FINE_CHANNELS, 2, 2)
+        self.head16, self.head32 = _head(2 * WIDTH), _head(WIDTH)
+        self.head64 = _head(FINE_CHANNELS + CORRELATION_GROUPS)
+
+    def _sample(self, feat: torch.Tensor, where: torch.Tensor, n: int) -> torch.Tensor:
+        """(B, C, h, w) sampled at (n·n, n, 2) → (B, C, n, n, n); zeros outside the image."""
+        b = feat.shape[0]
+        out = F.grid_sample(feat, where.expand(b, -1, -1, -1), mode="bilinear", padding_mode="zeros",
+                            align_corners=False)  # (B, C, n·n, n)
+        return out.view(b, feat.shape[1], n, n, n)
+
+    def _matching_map(self, feat: torch.Tensor, half: torch.Tensor | None) -> torch.Tensor:
+        """(B, 16, h, w) from the deep features, or (B, 16, 2h, 2w) with the 1/2-scale map added."""
+        match = self.match(feat)
+        if self.half_size is None:
+            return match
+        if half is None:
+            raise ValueError("this lift decoder matches on the 1/2-scale maps too; pass them")
+        up = F.interpolate(match, size=self.half_size, mode="bilinear", align_corners=False)
+        return up + self.match_half(half)
+
+    def correlation(self, feat_l: torch.Tensor, feat_r: torch.Tensor,
+                    halves: tuple[torch.Tensor, torch.Tensor] | None = None) -> torch.Tensor:
+        """Group-wise correlation of the two images' features at every 64³ voxel: (B, 8, 64, 64, 64)."""
+        n = self.n
+        half_l, half_r = halves if halves is not None else (None, None)
+        match_l = self._sample(self._matching_map(feat_l, half_l), self.grid_left, n)  # (B, 16, 64, 64, 64)
+        match_r = self._sample(self._matching_map(feat_r, half_r), self.grid_right, n)
+        b = match_l.shape[0]
+        prod = (match_l * match_r).view(b, CORRELATION_GROUPS, MATCH_CHANNELS // CORRELATION_GROUPS, n, n, n)
+        return prod.mean(dim=2)
+
+    def forward(self, feat_l: torch.Tensor, feat_r: torch.Tensor,
+                halves: tuple[torch.Tensor, torch.Tensor] | None = None,
+                only_finest: bool = False) -> dict[int, torch.Tensor]:
+        """Deep features (B, C, h, w) of each image (and, with half matching, their 1/2-scale maps)."""
+        corr = self.correlation(feat_l, feat_r, halves)  # (B, 8, 64³)
+        context = self._sample(self.context(feat_l), self.grid_left_coarse, self.n // 2)  # (B, 8, 32³)
+        where = torch.cat((self.coords, self.in_view_coarse), dim=1)  # (1, 4, 32³)
+        a = self.stem(torch.cat((F.avg_pool3d(corr, 2), context), dim=1) + self.position(where))  # (B, 16, 32³)
+        coarse = self.down(a)  # (B, 32, 16³)
+        mid = self.refine(self.up(coarse) + a)  # (B, 16, 32³)
+        logits64 = self.head64(torch.cat((self.up_fine(mid), corr), dim=1))  # (B, 1, 64³)
+        outs = {64: torch.sigmoid(logits64).squeeze(1)}
+        if not only_finest:
+            p16 = torch.sigmoid(self.head16(coarse)).squeeze(1)
+            outs = {8: F.max_pool3d(p16[:, None], 2).squeeze(1), 16: p16,
+                    32: torch.sigmoid(self.head32(mid)).squeeze(1), **outs}
+        return outs

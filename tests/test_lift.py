@@ -1,0 +1,108 @@
+"""The lift voxel decoder: projection against hand-computed pixels, shapes, and what it refuses."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+from stereonav.geometry import CameraSpec, GridSpec
+from stereonav.perception.stereovoxelnet.configuration import StereoVoxelNetConfig
+from stereonav.perception.stereovoxelnet.lift import projection_grid
+from stereonav.perception.stereovoxelnet.modeling import StereoVoxelNet
+from stereonav.policy.snn.configuration import SNNConfig
+
+
+def test_projection_of_a_voxel_centre_matches_the_pinhole_by_hand():
+    cam = CameraSpec(336, 188)  # fx = 168 (90° hfov), cx = 167.5, cy = 93.5, B = 0.12, h_cam = 0.5
+    grid = GridSpec()
+    left, right, inside = projection_grid(cam, grid, 64, (47, 84), 4)
+    # Voxel [ix, iy, iz] = [32, 4, 19]: centre x = -3.2 + 3.25 = 0.05 (left), y = 0.45, z = 1.95.
+    ix, iy, iz = 32, 4, 19
+    u_l = 167.5 - 168.0 * 0.05 / 1.95
+    v = 93.5 + 168.0 * (0.5 - 0.45) / 1.95
+    u_r = u_l - 168.0 * 0.12 / 1.95
+    gx_l, gy = left[ix * 64 + iy, iz].tolist()
+    gx_r, gy_r = right[ix * 64 + iy, iz].tolist()
+    assert gx_l == pytest.approx((2 * u_l + 1) / 336 - 1, abs=1e-5)
+    assert gx_r == pytest.approx((2 * u_r + 1) / 336 - 1, abs=1e-5)
+    assert gy == pytest.approx((2 * v + 1) / 188 - 1, abs=1e-5) and gy_r == gy
+    assert inside[ix, iy, iz] == 1
+    # Far to the left near the camera (x = 3.15, z = 0.05) is outside the 90° view.
+    assert inside[63, 4, 0] == 0
+    # The covered width counts the padded feature cells: 85 cells of 4 pixels for 336 + padding.
+    wide, _, _ = projection_grid(cam, grid, 64, (47, 85), 4)
+    assert wide[ix * 64 + iy, iz, 0].item() == pytest.approx((2 * u_l + 1) / 340 - 1, abs=1e-5)
+
+
+def test_lift_samples_the_feature_where_the_voxel_projects():
+    """A feature map that is 1 in one cell only lights the voxels whose ray passes through it."""
+    cam = CameraSpec(64, 32)
+    left, right, _ = projection_grid(cam, GridSpec(), 64, (8, 16), 4)
+    feat = torch.zeros(1, 1, 8, 16)
+    feat[0, 0, 4, 8] = 1.0
+    sampled = torch.nn.functional.grid_sample(feat, left[None], align_corners=False).view(64, 64, 64)
+    ix, iy, iz = (int(i) for i in torch.nonzero(sampled == sampled.max())[0])
+    c = lambda i: (i + 0.5) * 0.1  # noqa: E731
+    u = cam.cx - cam.fx * (c(ix) - 3.2) / c(iz)
+    v = cam.cy + cam.fy * (0.5 - c(iy)) / c(iz)
+    assert math.floor(u / 4) == 8 and math.floor(v / 4) == 4
+
+
+@pytest.mark.parametrize(("input_scale", "half"), [(1, False), (2, False), (2, True)])
+def test_lift_network_shapes_and_feature_size(input_scale, half):
+    cfg = StereoVoxelNetConfig(camera=CameraSpec(96, 54), extractor_blocks=(1, 1, 1, 1), fc_hidden=16,
+                               input_scale=input_scale, voxel_decoder="lift", lift_half_matching=half)
+    net = StereoVoxelNet(cfg)
+    left, right = torch.randn(2, 3, 54, 96), torch.randn(2, 3, 54, 96)
+    (feat_l, _), (half_l, _) = net.features_with_half(left, right)
+    assert tuple(feat_l.shape[-2:]) == cfg.feature_size and tuple(half_l.shape[-2:]) == cfg.half_feature_size
+    out = net(left, right)
+    assert {k: tuple(v.shape) for k, v in out.items()} == {s: (2, s, s, s) for s in (8, 16, 32, 64)}
+    assert all(float(v.detach().min()) >= 0 and float(v.detach().max()) <= 1 for v in out.values())
+    # 8³ is the max-pool of 16³, so the coarse heads agree where both read.
+    assert torch.allclose(out[8], torch.nn.functional.max_pool3d(out[16][:, None], 2)[:, 0])
+    net.eval()
+    assert set(net(left, right, only_finest=True)) == {64}
+    with pytest.raises(ValueError, match="feature maps"):
+        net(torch.randn(1, 3, 54, 128), torch.randn(1, 3, 54, 128))
+
+
+def test_lift_is_refused_where_it_cannot_work():
+    with pytest.raises(ValueError, match="voxel_decoder"):
+        StereoVoxelNetConfig(voxel_decoder="mlp")
+    with pytest.raises(ValueError, match="lift_half_matching"):
+        StereoVoxelNetConfig(lift_half_matching=True)
+    with pytest.raises(ValueError, match="64³"):
+        StereoVoxelNetConfig(output_grid=16, voxel_decoder="lift")
+    with pytest.raises(ValueError, match="disparity loss"):
+        SNNConfig(voxel_decoder="lift", disparity_loss_weight=0.5)
+    cfg = StereoVoxelNetConfig(voxel_decoder="lift")
+    assert StereoVoxelNetConfig.from_dict(cfg.to_dict()).voxel_decoder == "lift"
+    old = cfg.to_dict()
+    del old["voxel_decoder"]  # checkpoints from before the field: the authors' decoder
+    assert StereoVoxelNetConfig.from_dict(old).voxel_decoder == "latent"
+
+
+def test_lift_snn_exports_to_onnx_with_parity(tmp_path):
+    pytest.importorskip("onnxruntime")
+    import numpy as np
+
+    from stereonav import constants as K
+    from stereonav.policy.export import OnnxModel, export_onnx
+    from stereonav.policy.factory import build_model
+
+    torch.manual_seed(0)
+    model = build_model("snn", camera=CameraSpec(96, 54), guidance="waypoint", head="classification", norm="layer",
+                        voxel_decoder="lift", extractor_blocks=(1, 1, 1, 1), input_scale=2).eval()
+    rng = np.random.default_rng(1)
+    batch = {K.LEFT: torch.from_numpy(rng.integers(0, 255, (1, 54, 96, 3), dtype=np.uint8)),
+             K.RIGHT: torch.from_numpy(rng.integers(0, 255, (1, 54, 96, 3), dtype=np.uint8)),
+             K.GOAL: torch.tensor([[2.0, 0.6, 0.8]]), K.WAYPOINT: torch.tensor([[0.4, 0.0, 1.0]])}
+    meta = export_onnx(model, "snn", tmp_path / "onnx", parity_batches=[batch])
+    assert meta["parity"]["actions_equal"] == 1 and meta["parity"]["max_abs_voxels"] < 1e-3
+    with torch.inference_mode():
+        h_t, v_t = model.perceive(batch)
+    h_o, v_o = OnnxModel(tmp_path / "onnx").perceive(batch)
+    assert torch.allclose(h_t, h_o, atol=1e-3) and torch.allclose(v_t, v_o, atol=1e-3)
