@@ -86,6 +86,7 @@ def _conv3(cin: int, cout: int, stride: int = 1) -> nn.Sequential:
 
 def _head(cin: int) -> nn.Conv3d:
     head = nn.Conv3d(cin, 1, 1)
+    assert head.bias is not None
     nn.init.constant_(head.bias, OCCUPIED_PRIOR_LOGIT)
     return head
 
