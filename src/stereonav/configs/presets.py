@@ -191,10 +191,12 @@ def _smoke() -> Preset:
     )
 
 
-CPU_SNN_PERCEPTION = {"extractor_blocks": [1, 4, 1, 1], "fc_hidden": 128, "input_scale": 2, "latent_norm": True,
-                      "perception_loss": "iou+bce"}
-"""The ``cpu`` preset's SNN perception: 1 + 4 + 1 + 1 extractor blocks, FC 128, the pair pooled ×2, a
-LayerNorm on the latent, soft IoU + weighted BCE (5.2× the authors' training speed here)."""
+CPU_SNN_PERCEPTION = {"extractor_blocks": [1, 4, 1, 1], "input_scale": 2, "voxel_decoder": "lift",
+                      "perception_loss": "iou+bce", "fc_hidden": 128, "latent_norm": True}
+"""The ``cpu`` preset's SNN perception: 1 + 4 + 1 + 1 extractor blocks, the pair pooled ×2, the lift
+voxel decoder (each voxel reads the stereo correlation where it projects), soft IoU + weighted BCE.
+``fc_hidden`` and ``latent_norm`` only shape the authors' latent decoder: with
+``voxel_decoder=latent`` this is the slim latent design measured before it (docs/training.md)."""
 
 
 def _cpu() -> Preset:
@@ -206,8 +208,8 @@ def _cpu() -> Preset:
         "fewer demonstrations and epochs than the paper",
         data=DataConfig(resolution=(336, 188), episodes_per_scene=40, max_steps=500),
         train=TrainConfig(
-            # The slim SNN (below) trains ~4.8 samples/s here: 20 epochs of every 10th frame are two
-            # passes over the data in ~75 min, the time the authors' design took for half a pass.
+            # The SNN (below) trains ~3.8 samples/s here: 20 epochs of every 10th frame are two passes
+            # over the data in ~90 min; the authors' design took 76 min for half a pass.
             perception_epochs=20,
             policy_epochs=20,
             joint_epochs=4,
@@ -222,8 +224,9 @@ def _cpu() -> Preset:
         # MobileStereoNet-3D as published costs ~6 s per 336×188 pair here (1 thread), i.e. ~6 h for
         # the evaluation alone; matching the pair at half resolution (~0.2 s) keeps the whole
         # reproduction inside 8 h. The paper preset runs it as published.
-        # SNN: the slim perception measured for the CPU budget (docs/training.md, "Perception at a CPU
-        # budget"); the authors' design is the model config's default and the paper preset's.
+        # SNN: the slim extractor and the lift decoder, measured for the CPU budget (docs/training.md,
+        # "Perception at a CPU budget"); the authors' design is the model config's default and the
+        # paper preset's.
         model=ModelConfig(method_options={"stereo-depth": {"stereo_scale": 0.5}, "snn": dict(CPU_SNN_PERCEPTION)}),
         eval=EvalConfig(episodes_per_scene=10, max_steps=500),
     )
