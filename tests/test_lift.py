@@ -65,7 +65,7 @@ def test_lift_network_shapes_and_feature_size(input_scale, half):
     assert torch.allclose(out[8], torch.nn.functional.max_pool3d(out[16][:, None], 2)[:, 0])
     net.eval()
     assert set(net(left, right, only_finest=True)) == {64}
-    with pytest.raises(ValueError, match="feature maps"):
+    with pytest.raises(ValueError, match="left image has size 128x54 .* built for 96x54"):
         net(torch.randn(1, 3, 54, 128), torch.randn(1, 3, 54, 128))
 
 

@@ -142,7 +142,8 @@ class VoxelLift(nn.Module):
         return out.view(b, feat.shape[1], n, n, n)
 
     def _matching_map(self, feat: torch.Tensor, half: torch.Tensor | None) -> torch.Tensor:
-        """(B, 16, h, w) from the deep features, or (B, 16, 2h, 2w) with the 1/2-scale map added."""
+        """(B, 16, h, w) from the deep features, or (B, 16, 2h, 2w) with the 1/2-scale map added
+        (``half`` is ignored by a decoder built without half matching)."""
         match = self.match(feat)
         if self.half_size is None:
             return match

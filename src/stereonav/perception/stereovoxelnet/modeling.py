@@ -30,7 +30,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from stereonav.perception.blocks import FEATURE_CHANNELS, MobileFeatureExtractor, conv_bn
+from stereonav.perception.blocks import FEATURE_CHANNELS, MobileFeatureExtractor, check_image_size, conv_bn
 from stereonav.perception.stereovoxelnet.configuration import StereoVoxelNetConfig
 from stereonav.perception.stereovoxelnet.lift import VoxelLift
 
@@ -219,7 +219,9 @@ class StereoVoxelNet(nn.Module):
         """Both images through the shared extractor in one batch: (B, 32, H/4s, W/4s) each, s = input_scale."""
         return self.features_with_half(left, right)[0]
 
-    def features_with_half(self, left: torch.Tensor, right: torch.Tensor):
+    def features_with_half(
+        self, left: torch.Tensor, right: torch.Tensor
+    ) -> tuple[tuple[torch.Tensor, torch.Tensor], tuple[torch.Tensor, torch.Tensor]]:
         """:meth:`features`, and the extractor's 1/2-scale maps (B, 32, H/2s, W/2s) of each image."""
         b = left.shape[0]
         images = torch.cat((left, right), dim=0)  # (2B, 3, H, W)
@@ -240,13 +242,10 @@ class StereoVoxelNet(nn.Module):
         """:meth:`forward`, and the cost maps (B, L, H/4s, W/4s) an auxiliary disparity loss reads
         (None with the lift decoder, which builds no cost volume)."""
         if self.lift is not None:
+            cam = self.config.camera  # the lift's sampling grids are fixed to this camera's images
+            check_image_size(left, cam.height, cam.width, "left image")
+            check_image_size(right, cam.height, cam.width, "right image")
             (feat_l, feat_r), halves = self.features_with_half(left, right)
-            if tuple(feat_l.shape[-2:]) != self.config.feature_size:
-                raise ValueError(f"the images give {tuple(feat_l.shape[-2:])} feature maps, but the network was "
-                                 f"built for {self.config.feature_size} (camera {self.config.camera.width}×"
-                                 f"{self.config.camera.height})")
-            if not self.config.lift_half_matching:
-                halves = None
             return self.lift(feat_l, feat_r, halves, only_finest=only_finest), None
         feat_l, feat_r = self.features(left, right)
         cost = self.cost_volume(feat_l, feat_r)  # (B, L, H/4s, W/4s)
