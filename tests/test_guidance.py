@@ -283,3 +283,33 @@ def test_an_oracle_guide_maps_the_ground_truth_while_the_policy_reads_its_own_vo
         make_agent("sgbm", path, guide_voxels="ground-truth")
     with pytest.raises(StereoNavError, match="guide-voxels"):
         make_agent("planner", guide_voxels="ground-truth")
+
+
+def test_map_options_set_the_guide_s_and_the_planner_s_map_and_are_checked(tmp_path):
+    from stereonav.errors import StereoNavError
+    from stereonav.navigation.planner_agent import PERCEPTION_DEFAULTS
+    from stereonav.pipeline.agents import make_agent
+    from stereonav.policy.checkpoint import save_checkpoint
+    from stereonav.policy.factory import build_model
+
+    guided = build_model("sgbm", guidance="waypoint", norm="layer")
+    path = save_checkpoint(tmp_path / "guided.pt", guided, guided.config, "sgbm")
+    default = make_agent("sgbm", path)._guide.config
+    assert default.occupancy_threshold == 0.5
+    assert default.miss_weight == PERCEPTION_DEFAULTS["sgbm"]["miss_weight"]
+    tuned = make_agent("sgbm", path, map_options={"occupancy_threshold": 0.7, "miss_weight": 2.0, "max_range": 2.5})
+    cfg = tuned._guide.config
+    assert (cfg.occupancy_threshold, cfg.miss_weight, cfg.max_range) == (0.7, 2.0, 2.5)
+    assert make_agent("planner", perception="sgbm", map_options={"miss_weight": 3.0}).config.miss_weight == 3.0
+    with pytest.raises(StereoNavError, match="unknown map option wobble.*miss_weight"):
+        make_agent("sgbm", path, map_options={"wobble": 1})
+    with pytest.raises(StereoNavError, match=r"occupancy_threshold must be in \(0, 1\)"):
+        make_agent("sgbm", path, map_options={"occupancy_threshold": 1.5})
+    with pytest.raises(StereoNavError, match="unknown map option"):
+        make_agent("planner", map_options={"robot": None})
+    plain = build_model("sgbm", norm="layer")
+    plain_path = save_checkpoint(tmp_path / "plain.pt", plain, plain.config, "sgbm")
+    with pytest.raises(StereoNavError, match="no guide to set"):
+        make_agent("sgbm", plain_path, map_options={"miss_weight": 1.0})
+    with pytest.raises(StereoNavError, match="map-option is for the planner"):
+        make_agent("expert", map_options={"miss_weight": 1.0})

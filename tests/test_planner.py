@@ -229,6 +229,9 @@ def test_planner_config_rejects_bad_values():
         PlannerConfig(odometry_noise=(-0.1, 0.0))
     with pytest.raises(ValueError, match="plan_margins"):
         PlannerConfig(plan_margins=())
+    with pytest.raises(ValueError, match="plan_margins"):
+        PlannerConfig(plan_margins=(0.0, -0.2))  # the robot's radius is 0.18 m
+    assert PlannerConfig(plan_margins=(0.0, -0.1)).plan_margins == (0.0, -0.1)
 
 
 # -- closed loop without the simulator --------------------------------------------------------------

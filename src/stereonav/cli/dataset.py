@@ -1,4 +1,5 @@
-"""``stereonav dataset info|validate DIR [--json]``: summarise or check a demonstration dataset."""
+"""``stereonav dataset info|validate DIR [--json]``: summarise or check a demonstration dataset;
+``stereonav dataset merge SRC SRC [...] --out DST``: one dataset from several (docs/dataset.md)."""
 
 from __future__ import annotations
 
@@ -8,8 +9,12 @@ import sys
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument("action", choices=("info", "validate"), help="info: counts and sizes; validate: check every file")
-    p.add_argument("dir", help="dataset directory (holds meta.json and episodes/)")
+    p.add_argument("action", choices=("info", "validate", "merge"),
+                   help="info: counts and sizes; validate: check every file; merge: write the union of several "
+                        "datasets to --out (episode files hard-linked where possible)")
+    p.add_argument("dirs", nargs="+", metavar="DIR",
+                   help="dataset directory (holds meta.json and episodes/); merge: two or more")
+    p.add_argument("--out", default=None, help="merge: the new dataset's directory (must not exist)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout and nothing else there")
     p.add_argument(
         "--quick",
@@ -56,9 +61,36 @@ def _print_info(info: dict) -> None:
         print(f"  {info['temporary_files']} temporary files of unfinished episodes (collect --resume removes them)")
 
 
+def _merge(args: argparse.Namespace) -> int:
+    from stereonav.datasets.merge import merge_datasets
+    from stereonav.datasets.reader import DatasetError
+
+    if args.out is None:
+        print("stereonav dataset merge: --out DST is required", file=sys.stderr)
+        return 2
+    try:
+        counts = merge_datasets(args.dirs, args.out)
+    except DatasetError as exc:
+        print(f"stereonav dataset merge: {exc}", file=sys.stderr)
+        return 2
+    if args.json:
+        json.dump({"out": args.out, **counts}, sys.stdout, indent=1)
+        sys.stdout.write("\n")
+    else:
+        print(f"{args.out}: {counts['episodes']} episodes ({counts['train_episodes']} train / "
+              f"{counts['val_episodes']} val), {counts['frames']} frames, {counts['scenes']} scenes")
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     from stereonav.datasets.validate import dataset_info, validate_dataset
 
+    if args.action == "merge":
+        return _merge(args)
+    if len(args.dirs) != 1:
+        print(f"stereonav dataset {args.action}: one DIR, got {len(args.dirs)}", file=sys.stderr)
+        return 2
+    args.dir = args.dirs[0]
     if args.action == "info":
         info = dataset_info(args.dir)
         if args.json:

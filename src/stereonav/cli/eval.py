@@ -7,6 +7,7 @@ import json
 import sys
 from pathlib import Path
 
+from stereonav.cli.options import key_value
 from stereonav.constants import GUIDE_VOXELS, PLANNER_PERCEPTIONS
 from stereonav.methods import get_method, method_names
 
@@ -53,6 +54,10 @@ def configure(p: argparse.ArgumentParser) -> None:
                         "predicted voxels (deployment, the default), ground-truth = the environment's (an oracle "
                         "ablation: the policy still reads its own perception, so the gap is what the perception "
                         "costs the guide; docs/models.md)")
+    p.add_argument("--map-option", type=key_value, action="append", default=[], metavar="KEY=VALUE",
+                   help="the planner, and waypoint-guided learned agents' guides: a field of the odometry-fused "
+                        "map and A* over the defaults for the voxels mapped (e.g. occupancy_threshold=0.7, "
+                        "miss_weight=1.0, max_range=2.5; docs/policy.md); repeatable")
     p.add_argument("--rerun", type=Path, default=None, metavar="FILE.rrd",
                    help="also log each step to a Rerun recording: images, voxels, map and path, goal, commands "
                         "(docs/rerun.md; needs pip install -e .[rerun])")
@@ -112,7 +117,8 @@ def run(args: argparse.Namespace) -> int:
                       camera=CameraSpec(*args.resolution) if args.resolution else None,
                       perception=args.perception,
                       odometry_noise=tuple(args.odometry_noise) if args.odometry_noise else None,
-                      runtime=args.runtime, guide_voxels=args.guide_voxels)
+                      runtime=args.runtime, guide_voxels=args.guide_voxels,
+                      map_options=dict(args.map_option) or None)
     agent = make_agent(**agent_args)
     camera = agent.camera or (CameraSpec(*args.resolution) if args.resolution else CameraSpec())
     if args.resolution and tuple(args.resolution) != camera.resolution:
@@ -175,6 +181,7 @@ def run(args: argparse.Namespace) -> int:
     summary["odometry_noise"] = list(args.odometry_noise) if args.odometry_noise else None
     summary["runtime"] = args.runtime
     summary["guide_voxels"] = args.guide_voxels
+    summary["map_options"] = dict(args.map_option) or None
     (args.out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     if args.json:
         json.dump(summary, sys.stdout)

@@ -1,4 +1,4 @@
-"""Options shared by several subcommands: the preset, the camera."""
+"""Options shared by several subcommands: the preset, the camera, KEY=VALUE pairs."""
 
 from __future__ import annotations
 
@@ -8,6 +8,19 @@ from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from stereonav.configs.presets import Preset
+
+
+def key_value(text: str) -> tuple[str, object]:
+    """``KEY=VALUE`` → ``(key, value)``, the value parsed as JSON where it parses (numbers,
+    true/false, null, lists), else kept as a string (a path)."""
+    key, sep, value = text.partition("=")
+    if not sep or not key.strip():
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
+    try:
+        parsed = json.loads(value)
+    except ValueError:
+        parsed = value
+    return key.strip(), parsed
 
 
 def add_preset_option(p: argparse.ArgumentParser, what: str) -> None:

@@ -9,25 +9,14 @@ import argparse
 import sys
 from pathlib import Path
 
+from stereonav.cli.options import key_value
+
 
 def _stage_epochs(text: str) -> tuple[str, int]:
     name, sep, value = text.partition("=")
     if not sep or not value.strip().isdigit():
         raise argparse.ArgumentTypeError(f"expected STAGE=N (e.g. perception=3), got {text!r}")
     return name.strip(), int(value)
-
-
-def _key_value(text: str) -> tuple[str, object]:
-    import json
-
-    key, sep, value = text.partition("=")
-    if not sep or not key.strip():
-        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
-    try:
-        parsed = json.loads(value)  # numbers, true/false, null, lists
-    except ValueError:
-        parsed = value  # a plain string (a path)
-    return key.strip(), parsed
 
 
 class _ModelOptionsHelp(argparse.Action):
@@ -106,7 +95,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--threads", type=int, default=None,
                    help="torch intra-op threads (default: one per core; 1 is faster on a busy shared machine)")
     p.add_argument("--num-workers", type=int, default=None, help="DataLoader workers (default: the preset's)")
-    p.add_argument("--model-option", type=_key_value, action="append", default=[], metavar="KEY=VALUE",
+    p.add_argument("--model-option", type=key_value, action="append", default=[], metavar="KEY=VALUE",
                    help="a field of the method's model config (e.g. resnet_weights=/path/r18.pth); repeatable; "
                         "--model-options lists them")
     p.add_argument("--model-options", action=_ModelOptionsHelp,

@@ -97,6 +97,9 @@ class TrainConfig:
     identical, so a stride trades little information for a k-fold cheaper epoch on a CPU)."""
     val_frame_stride: int = 1
     """The same for the validation split."""
+    photometric_augmentation: float = 0.0
+    """Strength ``s`` of the random photometric change of each training stereo pair (brightness,
+    contrast, colour, gamma; 0 = off, the paper's): stereonav.train.augment, docs/training.md."""
     seed: int = 0
     """Seeds model initialisation, shuffling and every RNG; a resumed run continues the same stream."""
     amp: bool = False
@@ -121,6 +124,8 @@ class TrainConfig:
     def __post_init__(self) -> None:
         from stereonav.methods.spec import STAGE_NAMES
 
+        if not 0 <= self.photometric_augmentation < 1:
+            raise ValueError(f"photometric_augmentation must be in [0, 1), got {self.photometric_augmentation}")
         for stage, fields in self.stage_overrides.items():
             if stage not in STAGE_NAMES:
                 raise ValueError(f"stage_overrides: unknown stage {stage!r}; expected one of {', '.join(STAGE_NAMES)}")
@@ -138,7 +143,7 @@ class TrainConfig:
 
 
 STAGE_FIELDS = ("batch_size", "lr", "weight_decay", "lr_schedule", "frame_stride", "amp", "grad_clip",
-                "bn_recalibration_samples")
+                "bn_recalibration_samples", "photometric_augmentation")
 """The :class:`TrainConfig` fields a stage may set for itself (``TrainConfig.stage_overrides``)."""
 
 

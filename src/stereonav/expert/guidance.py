@@ -33,7 +33,7 @@ from stereonav.geometry.frames import goal_in_robot_frame
 from stereonav.navigation import planner as P
 from stereonav.navigation.geodesic import farthest_visible, inflate
 from stereonav.navigation.occupancy import OccupancyMap
-from stereonav.navigation.planner_agent import PERCEPTION_DEFAULTS, PlannerAgent, PlannerConfig
+from stereonav.navigation.planner_agent import PlannerAgent, PlannerConfig, planner_config
 
 __all__ = ["GUIDANCES", "PathGuide", "expert_waypoints", "make_path_guide"]
 
@@ -112,10 +112,12 @@ class PathGuide(PlannerAgent):
 
 
 def make_path_guide(perception: Callable[[dict], np.ndarray] | None, source: str, camera=None,
-                    grid=None, odometry_noise: tuple[float, float] | None = None) -> PathGuide:
+                    grid=None, odometry_noise: tuple[float, float] | None = None,
+                    overrides: dict[str, Any] | None = None) -> PathGuide:
     """A :class:`PathGuide` with the planner's settings for voxels from ``source`` (gt, sgbm, snn).
 
     ``perception`` None: the caller passes each step's voxels to :meth:`PathGuide.waypoint`.
-    ``odometry_noise``: ``PlannerConfig.odometry_noise`` (None: exact odometry)."""
+    ``odometry_noise``: ``PlannerConfig.odometry_noise`` (None: exact odometry).
+    ``overrides``: :class:`PlannerConfig` fields over the source's defaults (:func:`planner_config`)."""
     extra: dict[str, Any] = {} if odometry_noise is None else {"odometry_noise": tuple(odometry_noise)}
-    return PathGuide(perception, camera, grid, PlannerConfig(**PERCEPTION_DEFAULTS[source], **extra))
+    return PathGuide(perception, camera, grid, planner_config(source, {**(overrides or {}), **extra}))

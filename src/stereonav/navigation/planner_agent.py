@@ -57,6 +57,9 @@ class PlannerConfig:
     """Metres per cell of the fused map (half a voxel, so a rotated voxel covers its cells)."""
     plan_window: float = 4.0
     """Metres of map kept around the box spanned by the robot and the goal for A* (bounds its cost)."""
+    occupancy_threshold: float = 0.5
+    """Probability above which a predicted voxel (an SNN's) is mapped as occupied; binary voxels
+    (ground truth, SGBM) are mapped as they are."""
     miss_weight: float = 0.0
     """A cell is an obstacle while hits > miss_weight · misses; 0 = once seen occupied, always."""
     memory: bool = True
@@ -66,7 +69,9 @@ class PlannerConfig:
     Stereo depth error grows with the square of the distance (1 px of disparity is ~0.45 m at
     3 m with our rig), so far stereo voxels are smeared along their rays."""
     plan_margins: tuple[float, ...] = (0.1, 0.05, 0.0)
-    """Metres added to the radius for A*, tried in turn (the first that finds a path wins)."""
+    """Metres added to the radius for A*, tried in turn (the first that finds a path wins). A
+    negative margin (above ``-radius``) plans through gaps narrower than the robot: for a guide whose
+    map over-draws obstacles, where the policy, not the path, keeps the robot clear."""
     safety_margin: float = 0.04
     """Metres added to the radius for the arcs' safety check (≥ half a map cell's diagonal)."""
     snap_distance: float = 0.4
@@ -94,8 +99,10 @@ class PlannerConfig:
     def __post_init__(self) -> None:
         if not (self.map_resolution > 0 and self.plan_window > 0):
             raise ValueError("PlannerConfig needs map_resolution > 0 and plan_window > 0")
-        if not self.plan_margins or min(self.plan_margins) < 0:
-            raise ValueError("plan_margins must be a non-empty tuple of margins >= 0")
+        if not self.plan_margins or min(self.plan_margins) <= -self.robot.radius:
+            raise ValueError(f"plan_margins must be a non-empty tuple of margins > -radius ({-self.robot.radius} m)")
+        if not 0 < self.occupancy_threshold < 1:
+            raise ValueError(f"occupancy_threshold must be in (0, 1), got {self.occupancy_threshold}")
         if len(self.odometry_noise) != 2 or min(self.odometry_noise) < 0:
             raise ValueError(f"odometry_noise must be (σ_t, σ_r) >= 0, got {self.odometry_noise}")
         for name in ("lookahead", "horizon", "replan_distance"):
@@ -330,6 +337,28 @@ PERCEPTION_DEFAULTS: dict[str, dict] = {
 """PlannerConfig overrides per perception source (chosen on validation episodes, docs/policy.md).
 Exact voxels are kept for good; estimated ones only within 3 m, and a cell seen free in more
 than twice as many frames as occupied is cleared, so that stereo noise does not wall the robot in."""
+
+
+MAP_OPTIONS = ("occupancy_threshold", "miss_weight", "max_range", "memory", "map_resolution", "plan_window",
+               "plan_margins", "snap_distance", "replan_every", "replan_distance", "lookahead", "stop_distance",
+               "horizon", "n_v", "n_w", "lateral_weight", "heading_weight", "safety_margin", "map_size")
+"""The :class:`PlannerConfig` fields ``stereonav eval --map-option`` may set (all but the robot,
+the odometry noise, which has its own flag, and the seed)."""
+
+
+def planner_config(source: str, overrides: dict[str, Any] | None = None) -> PlannerConfig:
+    """The planner's settings for voxels from ``source`` (:data:`PERCEPTION_DEFAULTS`) with
+    ``overrides`` on top; an unknown field is a ValueError that lists :data:`MAP_OPTIONS`."""
+    overrides = dict(overrides or {})
+    unknown = sorted(set(overrides) - set(MAP_OPTIONS) - {"odometry_noise"})
+    if unknown:
+        raise ValueError(f"unknown map option {', '.join(unknown)}; the map and planner take "
+                         f"{', '.join(MAP_OPTIONS)}")
+    if isinstance(overrides.get("plan_margins"), list):
+        overrides["plan_margins"] = tuple(overrides["plan_margins"])
+    if isinstance(overrides.get("odometry_noise"), list):
+        overrides["odometry_noise"] = tuple(overrides["odometry_noise"])
+    return PlannerConfig(**{**PERCEPTION_DEFAULTS[source], **overrides})
 
 
 def planner_row(perception: str) -> str:

@@ -39,7 +39,7 @@ under ONNX Runtime or OpenVINO (fp32)."""
 
 def make_agent(method: str, checkpoint: str | Path | None = None, camera: CameraSpec | None = None,
                perception: str | None = None, odometry_noise: tuple[float, float] | None = None,
-               runtime: str = "torch", guide_voxels: str = "own") -> Agent:
+               runtime: str = "torch", guide_voxels: str = "own", map_options: dict | None = None) -> Agent:
     """The agent of any registered method (:mod:`stereonav.methods`).
 
     ``camera``: the sensor of a method that has no checkpoint to bring its own (the planner on
@@ -53,6 +53,10 @@ def make_agent(method: str, checkpoint: str | Path | None = None, camera: Camera
 
     ``guide_voxels="ground-truth"``: a waypoint-guided learned agent whose guide maps the
     environment's ground-truth voxels (:data:`~stereonav.constants.GUIDE_VOXELS`, an oracle ablation).
+
+    ``map_options``: :class:`~stereonav.navigation.planner_agent.PlannerConfig` fields (its
+    ``occupancy_threshold``, ``miss_weight``, ...) of the map and A* of the planner, or of a
+    waypoint-guided learned agent's guide, over the defaults for its voxels (``PERCEPTION_DEFAULTS``).
 
     ``runtime="onnx"`` / ``"openvino"``: ``checkpoint`` is an export directory (``stereonav export``),
     or a checkpoint that is exported first into a temporary directory (:mod:`stereonav.policy.export`).
@@ -72,9 +76,13 @@ def make_agent(method: str, checkpoint: str | Path | None = None, camera: Camera
     if not spec.learned:
         if guide_voxels != "own":
             raise StereoNavError(f"--guide-voxels is for waypoint-guided learned agents, not {method!r}")
+        if map_options and method != "planner":
+            raise StereoNavError(f"--map-option is for the planner and waypoint-guided learned agents, not {method!r}")
         assert spec.agent is not None  # the registry refuses a method with neither
         factory = resolve(spec.agent)
-        return factory(checkpoint=checkpoint, camera=camera, perception=perception, odometry_noise=odometry_noise)
+        extra = {"map_options": map_options} if map_options else {}
+        return factory(checkpoint=checkpoint, camera=camera, perception=perception, odometry_noise=odometry_noise,
+                       **extra)
     from stereonav.policy.agent import LearnedAgent
     from stereonav.policy.checkpoint import load_checkpoint
 
@@ -99,8 +107,13 @@ def make_agent(method: str, checkpoint: str | Path | None = None, camera: Camera
         raise StereoNavError(f"{path} is not waypoint-guided: it has no guide to give ground-truth voxels")
     # the ONNX runtimes run the export as it is (fp32); torch gets the optimised copy (bf16 where faster)
     onnx = runtime != "torch"
-    return LearnedAgent(model, optimize=not onnx, bf16=False if onnx else None, odometry_noise=odometry_noise,
-                        guide_voxels=guide_voxels)
+    try:
+        return LearnedAgent(model, optimize=not onnx, bf16=False if onnx else None, odometry_noise=odometry_noise,
+                            guide_voxels=guide_voxels, guide_options=map_options)
+    except ValueError as exc:
+        if not map_options:
+            raise
+        raise StereoNavError(f"--map-option: {exc}") from exc
 
 
 def _onnx_model(method: str, path: Path, engine: str = "onnxruntime"):
@@ -172,19 +185,27 @@ def make_planner_agent(perception: str = "gt", checkpoint=None, camera: CameraSp
             raise CheckpointError(f"checkpoint not found: {path}")
         model, _config, _extra = load_checkpoint(path, expected_method="snn")
         camera, grid = model.config.camera, model.config.grid
-        source = SNNVoxels(model)
+        source = SNNVoxels(model, config.occupancy_threshold)
     return PlannerAgent(source, camera, grid, config)
 
 
 def make_planner_eval_agent(checkpoint=None, camera: CameraSpec | None = None, perception: str | None = None,
-                            odometry_noise: tuple[float, float] | None = None):
-    """The ``planner`` method's agent factory (its :class:`~stereonav.methods.MethodSpec`)."""
-    from stereonav.navigation.planner_agent import PERCEPTION_DEFAULTS, PlannerConfig
+                            odometry_noise: tuple[float, float] | None = None, map_options: dict | None = None):
+    """The ``planner`` method's agent factory (its :class:`~stereonav.methods.MethodSpec`).
+
+    ``map_options``: :class:`PlannerConfig` fields over the perception source's defaults."""
+    from stereonav.navigation.planner_agent import PERCEPTIONS, planner_config
 
     perception = perception or "gt"
     config = None
-    if odometry_noise is not None:
-        # PlannerConfig checks that it is a pair
-        noise = cast(tuple[float, float], tuple(odometry_noise))
-        config = PlannerConfig(**PERCEPTION_DEFAULTS.get(perception, {}), odometry_noise=noise)
+    if odometry_noise is not None or map_options:
+        if perception not in PERCEPTIONS:
+            raise StereoNavError(f"unknown planner perception {perception!r}; choose from {', '.join(PERCEPTIONS)}")
+        extra: dict = {}
+        if odometry_noise is not None:  # PlannerConfig checks that it is a pair
+            extra["odometry_noise"] = cast(tuple[float, float], tuple(odometry_noise))
+        try:
+            config = planner_config(perception, {**(map_options or {}), **extra})
+        except ValueError as exc:
+            raise StereoNavError(f"--map-option: {exc}" if map_options else str(exc)) from exc
     return make_planner_agent(perception, checkpoint, camera, config=config)

@@ -29,12 +29,8 @@ if TYPE_CHECKING:
     from stereonav.expert.guidance import PathGuide
     from stereonav.geometry.fusion import GridFusion
 
-GUIDE_THRESHOLD = 0.5
-"""Occupancy probability above which a predicted voxel goes into the guide's map."""
-
-
 def _make_guide(method: str, cfg, camera: CameraSpec, grid: GridSpec, odometry_noise=None,
-                guide_voxels: str = "own"):
+                guide_voxels: str = "own", overrides: dict | None = None):
     from stereonav.expert.guidance import make_path_guide
 
     guide = get_method(method).guide
@@ -42,11 +38,11 @@ def _make_guide(method: str, cfg, camera: CameraSpec, grid: GridSpec, odometry_n
         raise ValueError(f"waypoint guidance maps voxels, which {method!r} does not produce; it works for "
                          f"{', '.join(method_names(lambda m: m.guide is not None))}")
     if guide_voxels == "ground-truth":
-        return make_path_guide(None, "gt", camera, grid, odometry_noise=odometry_noise)
+        return make_path_guide(None, "gt", camera, grid, odometry_noise=odometry_noise, overrides=overrides)
     if not get_method(method).ground_truth_grid and cfg.policy_grid != grid.n:
         raise ValueError(f"waypoint guidance maps the predicted {grid.n}³ voxels; this model's policy reads "
                          f"{cfg.policy_grid}³ (use policy_grid={grid.n})")
-    return make_path_guide(None, guide, camera, grid, odometry_noise=odometry_noise)
+    return make_path_guide(None, guide, camera, grid, odometry_noise=odometry_noise, overrides=overrides)
 
 
 class PolicyRunner(Protocol):
@@ -70,10 +66,13 @@ class LearnedAgent:
     def __init__(self, model: PolicyRunner, camera: CameraSpec | None = None, grid: GridSpec | None = None,
                  robot: RobotSpec | None = None, bf16: bool | None = None, optimize: bool = True,
                  compile: bool = False, odometry_noise: tuple[float, float] | None = None,
-                 guide_voxels: str = "own"):
+                 guide_voxels: str = "own", guide_options: dict | None = None):
         """``camera`` / ``grid``: the environment's, checked against the model's (default: the model's own).
 
-        ``guide_voxels``: one of :data:`GUIDE_VOXELS`, what a waypoint-guided agent's guide maps."""
+        ``guide_voxels``: one of :data:`GUIDE_VOXELS`, what a waypoint-guided agent's guide maps.
+        ``guide_options``: ``PlannerConfig`` fields of that guide's map and A* (its
+        ``occupancy_threshold`` for the predicted voxels it maps, ``miss_weight``, ...) over the
+        planner's settings for the method's voxels (``PERCEPTION_DEFAULTS``)."""
         cfg = model.config
         camera = camera or cfg.camera
         grid = grid or cfg.grid
@@ -109,9 +108,12 @@ class LearnedAgent:
             raise ValueError(f"{self.method!r} was trained without waypoint guidance: there is no guide to give "
                              "ground-truth voxels")
         self.guide_voxels = guide_voxels
+        if guide_options and self.guidance != "waypoint":
+            raise ValueError(f"{self.method!r} was trained without waypoint guidance: it has no guide to set "
+                             f"({', '.join(sorted(guide_options))})")
         self._guide: PathGuide | None = None
         if self.guidance == "waypoint":
-            self._guide = _make_guide(self.method, cfg, camera, grid, odometry_noise, guide_voxels)
+            self._guide = _make_guide(self.method, cfg, camera, grid, odometry_noise, guide_voxels, guide_options)
         if bf16 is None:
             bf16 = self.spec.bf16 and has_amx_bf16()
         self.bf16 = bool(bf16)
@@ -148,7 +150,8 @@ class LearnedAgent:
             grid = np.asarray(obs[VOXELS])  # this step's ground truth (the guide fuses it itself)
         else:
             assert voxels is not None  # _make_guide checked that the policy reads the full grid
-            grid = (voxels[0].float() > GUIDE_THRESHOLD).to(torch.uint8).cpu().numpy()
+            threshold = self._guide.config.occupancy_threshold
+            grid = (voxels[0].float() > threshold).to(torch.uint8).cpu().numpy()
         return self._guide.waypoint(obs, info, voxels=grid)
 
     def reset(self, info: dict[str, Any]) -> None:

@@ -49,6 +49,7 @@ from torch.utils.data import DataLoader, Dataset, DistributedSampler, Subset
 from stereonav.atomic import torch_save, write_lines
 from stereonav.configs import TrainConfig
 from stereonav.errors import CheckpointError
+from stereonav.train.augment import photometric_augment
 from stereonav.train.distributed import DistInfo, all_reduce_sum, barrier
 from stereonav.train.stages import Stage
 
@@ -303,6 +304,7 @@ def train_one_epoch(model, loader, optimizer, cfg: TrainConfig, dist: DistInfo, 
     mean = _Mean()
     bar = tqdm(loader, desc=desc, leave=False, disable=not (cfg.progress and dist.is_main), dynamic_ncols=True)
     for batch in bar:
+        batch = photometric_augment(batch, cfg.photometric_augmentation)
         batch = _to_device(batch, dist.device)
         loss, logs = train_step(model, batch, optimizer, cfg, dist.device)
         mean.add(loss, logs, _batch_size(batch))
