@@ -34,17 +34,8 @@ def _merge_requested(metas: list[dict]) -> dict[str, list[list[int]]] | None:
     merged: dict[str, list[list[int]]] = {}
     for meta in metas:
         for scene, ranges in meta[S.REQUESTED_FIELD].items():
-            merged.setdefault(scene, []).extend([int(a), int(b)] for a, b in ranges)
-    for scene, ranges in merged.items():
-        ranges.sort()
-        out: list[list[int]] = []
-        for a, b in ranges:
-            if out and a <= out[-1][1]:
-                out[-1][1] = max(out[-1][1], b)
-            else:
-                out.append([a, b])
-        merged[scene] = out
-    return merged
+            merged.setdefault(scene, []).extend(ranges)
+    return {scene: S.merge_ranges(ranges) for scene, ranges in merged.items()}
 
 
 def _place(src: Path, dst: Path) -> None:

@@ -188,6 +188,18 @@ def parse_episode_filename(name: str) -> tuple[str, str] | None:
     return m.group(1).replace("+", ":"), m.group(2)
 
 
+def merge_ranges(ranges) -> list[list[int]]:
+    """Half-open episode-index ranges ``[[start, stop), ...]`` as their sorted union, overlapping
+    and touching ranges joined (the form of meta.json's ``requested``)."""
+    merged: list[list[int]] = []
+    for lo, hi in sorted([int(a), int(b)] for a, b in ranges):
+        if merged and lo <= merged[-1][1]:
+            merged[-1][1] = max(merged[-1][1], hi)
+        else:
+            merged.append([lo, hi])
+    return merged
+
+
 def split_of(scene: str, index: int) -> str:
     """Train or validation for an episode: deterministic, 80/20 per scene, stable when episodes are added.
 

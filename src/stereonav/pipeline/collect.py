@@ -546,13 +546,7 @@ def requested_episodes(config: CollectConfig, before: dict | None = None) -> dic
     spans: dict[str, list[list[int]]] = {s: [list(map(int, r)) for r in rs] for s, rs in (before or {}).items()}
     first, stop = config.episode_index(0), config.episode_index(config.episodes_per_scene - 1) + 1
     for scene in config.scenes:
-        merged: list[list[int]] = []
-        for lo, hi in sorted(spans.get(scene, []) + [[first, stop]]):
-            if merged and lo <= merged[-1][1]:
-                merged[-1][1] = max(merged[-1][1], hi)
-            else:
-                merged.append([lo, hi])
-        spans[scene] = merged
+        spans[scene] = S.merge_ranges(spans.get(scene, []) + [[first, stop]])
     return spans
 
 
