@@ -313,3 +313,36 @@ def test_map_options_set_the_guide_s_and_the_planner_s_map_and_are_checked(tmp_p
         make_agent("sgbm", plain_path, map_options={"miss_weight": 1.0})
     with pytest.raises(StereoNavError, match="map-option is for the planner"):
         make_agent("expert", map_options={"miss_weight": 1.0})
+
+
+def test_an_sgbm_guide_maps_sgbm_s_voxels_of_the_same_pair():
+    """guide_voxels="sgbm": the guide's map is exactly an SGBM PathGuide's on the same steps."""
+    from stereonav.envs import PointNavEnv
+    from stereonav.envs.episodes import load_episodes
+    from stereonav.expert.guidance import make_path_guide
+    from stereonav.geometry.camera import CameraSpec
+    from stereonav.navigation.planner_agent import SGBMVoxels
+    from stereonav.policy.agent import LearnedAgent
+    from stereonav.policy.factory import build_model
+
+    cam = CameraSpec(96, 54)
+    model = build_model("snn", camera=cam, guidance="waypoint", norm="layer", voxel_decoder="lift")
+    agent = LearnedAgent(model, cam, model.config.grid, guide_voxels="sgbm")
+    assert K.VOXELS not in agent.needs  # SGBM needs only the stereo pair
+    shadow = make_path_guide(SGBMVoxels(cam, model.config.grid), "sgbm", cam, model.config.grid)
+    env = PointNavEnv("apartment_0", resolution=cam.resolution, max_steps=3)
+    try:
+        obs, info = env.reset(options={"episode": load_episodes("apartment_0")[0]})
+        agent.reset(info)
+        shadow.reset(info)
+        for _ in range(3):
+            agent.act(obs, info)
+            shadow.waypoint(obs, info)
+            obs, _, terminated, truncated, info = env.step(np.array([0.3, 0.4], dtype=np.float32))
+            if terminated or truncated:
+                break
+        assert shadow.map.hits.sum() > 0
+        assert np.array_equal(agent._guide.map.hits, shadow.map.hits)
+        assert np.array_equal(agent._guide.map.misses, shadow.map.misses)
+    finally:
+        env.close()

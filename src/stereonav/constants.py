@@ -30,9 +30,10 @@ VAL = "val"
 PLANNER_PERCEPTIONS = ("gt", "sgbm", "snn")
 # What a policy reads besides the goal: nothing (the paper) or a path waypoint (stereonav.expert.guidance).
 GUIDANCES = ("none", "waypoint")
-# What a waypoint guide maps: the agent's own voxels (deployment), or the environment's ground-truth
+# What a waypoint guide maps: the agent's own voxels (deployment), the environment's ground-truth
 # ones (an oracle ablation: the policy still reads its own perception, so the difference is what the
-# perception costs the guide; eval --guide-voxels).
-GUIDE_VOXELS = ("own", "ground-truth")
+# perception costs the guide), or OpenCV SGBM's from the same stereo pair (a hybrid: no learning in
+# the map; eval --guide-voxels).
+GUIDE_VOXELS = ("own", "ground-truth", "sgbm")
 # The formats `stereonav export` writes (which methods it can export: MethodSpec.exportable).
 EXPORT_FORMATS = ("onnx",)

@@ -104,7 +104,7 @@ def make_agent(method: str, checkpoint: str | Path | None = None, camera: Camera
     if guide_voxels not in GUIDE_VOXELS:
         raise StereoNavError(f"unknown --guide-voxels {guide_voxels!r}; choose one of {', '.join(GUIDE_VOXELS)}")
     if guide_voxels != "own" and getattr(model.config, "guidance", "none") != "waypoint":
-        raise StereoNavError(f"{path} is not waypoint-guided: it has no guide to give ground-truth voxels")
+        raise StereoNavError(f"{path} is not waypoint-guided: it has no guide to give {guide_voxels} voxels")
     # the ONNX runtimes run the export as it is (fp32); torch gets the optimised copy (bf16 where faster)
     onnx = runtime != "torch"
     try:

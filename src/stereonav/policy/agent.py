@@ -39,6 +39,11 @@ def _make_guide(method: str, cfg, camera: CameraSpec, grid: GridSpec, odometry_n
                          f"{', '.join(method_names(lambda m: m.guide is not None))}")
     if guide_voxels == "ground-truth":
         return make_path_guide(None, "gt", camera, grid, odometry_noise=odometry_noise, overrides=overrides)
+    if guide_voxels == "sgbm":
+        from stereonav.navigation.planner_agent import SGBMVoxels
+
+        return make_path_guide(SGBMVoxels(camera, grid), "sgbm", camera, grid, odometry_noise=odometry_noise,
+                               overrides=overrides)
     if not get_method(method).ground_truth_grid and cfg.policy_grid != grid.n:
         raise ValueError(f"waypoint guidance maps the predicted {grid.n}³ voxels; this model's policy reads "
                          f"{cfg.policy_grid}³ (use policy_grid={grid.n})")
@@ -106,7 +111,7 @@ class LearnedAgent:
             raise ValueError(f"guide_voxels must be one of {GUIDE_VOXELS}, got {guide_voxels!r}")
         if guide_voxels != "own" and self.guidance != "waypoint":
             raise ValueError(f"{self.method!r} was trained without waypoint guidance: there is no guide to give "
-                             "ground-truth voxels")
+                             f"{guide_voxels} voxels")
         self.guide_voxels = guide_voxels
         if guide_options and self.guidance != "waypoint":
             raise ValueError(f"{self.method!r} was trained without waypoint guidance: it has no guide to set "
@@ -143,6 +148,8 @@ class LearnedAgent:
         if info is None or "pose" not in info:
             raise KeyError("a waypoint-guided agent needs info['pose'] every step (wheel odometry)")
         assert self._guide is not None  # called only for a guided agent
+        if self.guide_voxels == "sgbm":
+            return self._guide.waypoint(obs, info)  # the guide's own SGBM on the stereo pair
         if self.needs_voxels or self.guide_voxels == "ground-truth":
             if VOXELS not in obs:
                 raise KeyError("a guide on ground-truth voxels needs the VOXELS observation (an environment made "

@@ -1,0 +1,103 @@
+"""Why a waypoint-guided SNN agent fails (docs/models.md, "The lift SNN in new scenes"): per validation
+episode, the steps its guide had no A* path (the waypoint then falls back to the straight line to
+the goal), whether it still had none when the episode ended, and, for a failure, how many of the
+true obstacle cells near where the robot stopped were on the guide's map.
+
+    python scripts/guide_failure_diagnosis.py CHECKPOINT [--scenes S ...] [--episodes N]
+        [--map-option KEY=VALUE ...] [--out FILE.jsonl]
+
+One JSON line per episode on stdout (and in ``--out``), then a summary line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+
+from stereonav.cli.options import key_value
+from stereonav.envs import PointNavEnv
+from stereonav.envs.episodes import validation_episodes_for_scene
+from stereonav.geometry.robot import RobotSpec
+from stereonav.navigation.occupancy import OccupancyMap
+from stereonav.pipeline.agents import make_agent
+
+NEAR = 0.1
+"""Metres beyond the robot's radius within which a true obstacle cell counts as the one hit."""
+
+
+def _world_to_odometry(points: np.ndarray, start: np.ndarray) -> np.ndarray:
+    """(N, 2) world points → the odometry frame of the episode's start pose (the guide's map frame)."""
+    c, s = np.cos(start[2]), np.sin(start[2])
+    d = points - start[:2]
+    return np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], axis=1)
+
+
+def _obstacle_centres(occ: OccupancyMap) -> np.ndarray:
+    rows, cols = np.nonzero(occ.grid)
+    return np.stack([occ.origin[0] + (cols + 0.5) * occ.resolution, occ.origin[1] + (rows + 0.5) * occ.resolution], 1)
+
+
+def diagnose(agent, env: PointNavEnv, episode) -> dict:
+    obs, info = env.reset(options={"episode": episode})
+    agent.reset(info)
+    start = np.asarray(info["pose"], dtype=np.float64)
+    steps, without_path, ended_without_path = 0, 0, False
+    while True:
+        action = agent.act(obs, info)
+        ended_without_path = agent._guide.path is None
+        without_path += ended_without_path
+        steps += 1
+        obs, _, terminated, truncated, info = env.step(action)
+        if terminated or truncated:
+            break
+    record = {"scene": episode.scene, "episode_id": episode.episode_id, "success": bool(info["success"]),
+              "steps": steps, "collided": bool(info.get("collisions", 0)), "steps_without_path": without_path,
+              "ended_without_path": bool(ended_without_path and not info["success"])}
+    if not info["success"]:
+        guide = agent._guide
+        centres = _obstacle_centres(env.occupancy_map)
+        pose = np.asarray(info["pose"], dtype=np.float64)
+        near = centres[np.hypot(*(centres - pose[:2]).T) < RobotSpec().radius + NEAR]
+        mapped = guide.map.occupancy_map(guide.config.miss_weight)
+        on_map = int((~mapped.is_free(_world_to_odometry(near, start))).sum()) if len(near) else 0
+        record.update(true_cells_near_end=int(len(near)), of_them_on_guide_map=on_map)
+    return record
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("checkpoint")
+    ap.add_argument("--scenes", nargs="+",
+                    default=["procedural:apartment:9101", "procedural:office:9110", "procedural:cafe:9121"])
+    ap.add_argument("--episodes", type=int, default=4, help="validation episodes per scene")
+    ap.add_argument("--map-option", type=key_value, action="append", default=[], metavar="KEY=VALUE",
+                    help="the guide's map settings, as stereonav eval --map-option")
+    ap.add_argument("--out", default=None, help="also write the JSON lines here")
+    args = ap.parse_args()
+    agent = make_agent("snn", args.checkpoint, map_options=dict(args.map_option) or None)
+    if agent._guide is None:
+        raise SystemExit(f"{args.checkpoint} is not waypoint-guided: there is no guide to diagnose")
+    records = []
+    for scene in args.scenes:
+        env = PointNavEnv(scene, resolution=agent.camera.resolution, max_steps=500)
+        try:
+            for episode in validation_episodes_for_scene(scene, args.episodes):
+                records.append(diagnose(agent, env, episode))
+                print(json.dumps(records[-1]), flush=True)
+        finally:
+            env.close()
+    failed = [r for r in records if not r["success"]]
+    summary = {"episodes": len(records), "successes": len(records) - len(failed),
+               "failures_ended_without_path": sum(r["ended_without_path"] for r in failed),
+               "true_cells_near_end": sum(r["true_cells_near_end"] for r in failed),
+               "of_them_on_guide_map": sum(r["of_them_on_guide_map"] for r in failed)}
+    print(json.dumps(summary))
+    if args.out:
+        with open(args.out, "w") as f:
+            f.writelines(json.dumps(r) + "\n" for r in [*records, summary])
+
+
+if __name__ == "__main__":
+    main()
