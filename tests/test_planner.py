@@ -147,6 +147,25 @@ def test_astar_goes_through_the_gap_around_a_known_wall():
     assert P.plan_on_map(room(wall_x=3.0), start, goal, radius=0.18) is None
 
 
+def test_a_soft_plan_crosses_the_thinnest_obstacle_when_no_path_is_free():
+    # a gap of 0.25 m, narrower than the robot (0.36 m): no free path, but the gap leaves more room
+    # than the wall does anywhere else
+    occ = room(wall_x=3.0, gap=(3.0, 3.25))
+    start, goal = np.array([1.0, 1.0]), np.array([5.0, 1.0])
+    assert P.plan_on_map(occ, start, goal, radius=0.18) is None
+    path = P.plan_on_map(occ, start, goal, radius=0.18, soft_penalty=20.0)
+    assert path is not None
+    np.testing.assert_allclose(path[0], start)
+    np.testing.assert_allclose(path[-1], goal)
+    dense = np.concatenate([np.linspace(a, b, 50) for a, b in zip(path[:-1], path[1:])])
+    at_wall = dense[np.abs(dense[:, 0] - 3.05) < 0.05]
+    assert len(at_wall) and (at_wall[:, 1] > 2.95).all() and (at_wall[:, 1] < 3.3).all()  # through the gap
+    cheap = P.plan_on_map(occ, start, goal, radius=0.18, soft_penalty=0.01)  # crossing costs ~nothing: straight
+    assert P.path_length(cheap) < P.path_length(path)
+    with pytest.raises(ValueError, match="soft_plan_penalty"):
+        PlannerConfig(soft_plan_penalty=0.0)
+
+
 def test_a_start_inside_the_inflation_is_snapped_onto_free_space():
     occ = room()
     start = np.array([0.2, 2.0])  # 0.1 m from the wall's face: inside the 0.18 m inflation

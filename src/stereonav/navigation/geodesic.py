@@ -242,8 +242,42 @@ def astar_cells(free: np.ndarray, start_rc, goal_rc, corner_cutting: bool = Fals
     return _astar_padded(padded, rows, cols, (sr, sc), (gr, gc), corner_cutting)
 
 
-def _astar_padded(padded: list, rows: int, cols: int, start_rc, goal_rc, corner_cutting: bool):
-    """A* on a grid given as a flat list of free flags padded by one blocked cell (no bounds checks needed)."""
+def astar_weighted_cells(weights: np.ndarray, start_rc, goal_rc) -> tuple[float, np.ndarray] | None:
+    """A* where entering a cell costs its ``weight`` (≥ 1) times the step: ``(cost, cells)`` as
+    :func:`astar_cells`, every cell traversable (None only for a start or goal off the grid)."""
+    weights = np.asarray(weights, dtype=np.float64)
+    if weights.size and float(weights.min()) < 1:
+        raise ValueError("cell weights must be >= 1 (the octile heuristic assumes it)")
+    rows, cols = weights.shape
+    for r, c in (start_rc, goal_rc):
+        if not (0 <= int(r) < rows and 0 <= int(c) < cols):
+            return None
+    padded = np.pad(np.ones(weights.shape, dtype=bool), 1, constant_values=False).ravel().tolist()
+    flat = np.pad(weights, 1, constant_values=1.0).ravel().tolist()
+    return _astar_padded(padded, rows, cols, (int(start_rc[0]), int(start_rc[1])), (int(goal_rc[0]), int(goal_rc[1])),
+                         corner_cutting=True, weights=flat)
+
+
+def clearance_weights(occ: OccupancyMap, radius: float, penalty: float) -> np.ndarray:
+    """(rows, cols) cell weights for :func:`astar_weighted_cells`: ``1 + penalty · (1 - d / radius)``
+    where a cell's distance ``d`` to the nearest obstacle is below ``radius``, 1 elsewhere. An
+    obstacle cell costs ``1 + penalty``; a cell a robot of ``radius`` only grazes costs little, so
+    the cheapest way through over-drawn obstacles is where they leave the most room."""
+    from scipy.ndimage import distance_transform_edt
+
+    if penalty <= 0 or radius <= 0:
+        raise ValueError(f"penalty and radius must be > 0, got {penalty}, {radius}")
+    d = distance_transform_edt(~occ.grid) * occ.resolution  # metres to the nearest obstacle cell
+    d[occ.grid] = 0.0
+    return 1.0 + penalty * np.clip(1.0 - d / radius, 0.0, 1.0)
+
+
+def _astar_padded(padded: list, rows: int, cols: int, start_rc, goal_rc, corner_cutting: bool,
+                  weights: list | None = None):
+    """A* on a grid given as a flat list of free flags padded by one blocked cell (no bounds checks needed).
+
+    ``weights``: per padded cell, the factor (≥ 1, so the octile heuristic stays admissible) on the
+    cost of a step into it; None = 1 everywhere."""
     width = cols + 2
     start = (start_rc[0] + 1) * width + start_rc[1] + 1
     goal = (goal_rc[0] + 1) * width + goal_rc[1] + 1
@@ -284,7 +318,7 @@ def _astar_padded(padded: list, rows: int, cols: int, start_rc, goal_rc, corner_
                 continue
             if a and not corner_cutting and not (padded[i + a] and padded[i + b]):
                 continue
-            ng = gi + cost
+            ng = gi + (cost if weights is None else cost * weights[j])
             if ng < g[j]:
                 g[j] = ng
                 parent[j] = i

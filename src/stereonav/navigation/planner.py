@@ -29,7 +29,15 @@ import numpy as np
 from stereonav.geometry.frames import wrap_angle
 from stereonav.geometry.grid import GridSpec
 from stereonav.geometry.robot import integrate_unicycle
-from stereonav.navigation.geodesic import astar_cells, inflate, line_of_sight, polyline_length, smooth_path
+from stereonav.navigation.geodesic import (
+    astar_cells,
+    astar_weighted_cells,
+    clearance_weights,
+    inflate,
+    line_of_sight,
+    polyline_length,
+    smooth_path,
+)
 from stereonav.navigation.occupancy import OccupancyMap
 
 # ----------------------------------------------------------------------------------------------
@@ -222,13 +230,18 @@ def snap_to_free(blocked: OccupancyMap, xy, max_distance: float) -> np.ndarray |
 
 
 def plan_on_map(occ: OccupancyMap, start_xy, goal_xy, radius: float, margins=(0.0,),
-                snap_distance: float = 0.3) -> np.ndarray | None:
+                snap_distance: float = 0.3, soft_penalty: float | None = None) -> np.ndarray | None:
     """A* path (N, 2) on ``occ`` inflated by ``radius + margin``, trying each margin in turn; None if none.
 
     The same planner as :func:`stereonav.navigation.geodesic.plan_path` (8-connected A*, no corner
     cutting, string pulling), but a start or goal that falls inside the inflated obstacles (the
     fused map over-approximates obstacles by up to a voxel) is first moved onto the nearest free
     cell within ``snap_distance``. The path starts at the (snapped) start and ends at the goal.
+
+    ``soft_penalty``: when no margin finds a path, instead of None the cheapest path on a cost map
+    (:func:`~stereonav.navigation.geodesic.clearance_weights` at ``radius + min(margins)``): a cell
+    costs up to ``1 + soft_penalty`` free ones the closer it is to an obstacle, so the path goes
+    where the obstacles leave the most room.
     """
     start = np.asarray(start_xy, dtype=np.float64)[:2]
     goal = np.asarray(goal_xy, dtype=np.float64)[:2]
@@ -249,6 +262,12 @@ def plan_on_map(occ: OccupancyMap, start_xy, goal_xy, radius: float, margins=(0.
         if not np.allclose(g, goal):
             path = np.concatenate([path, goal[None]])
         return path
+    if soft_penalty is not None:
+        weights = clearance_weights(occ, radius + min(margins), soft_penalty)
+        found = astar_weighted_cells(weights, occ.world_to_cell(start), occ.world_to_cell(goal))
+        if found is not None:
+            # no string pulling: its line-of-sight test would refuse every segment through the obstacles
+            return np.concatenate([start[None], occ.cell_to_world(found[1][1:-1]), goal[None]])
     return None
 
 

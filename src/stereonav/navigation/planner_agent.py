@@ -72,6 +72,10 @@ class PlannerConfig:
     """Metres added to the radius for A*, tried in turn (the first that finds a path wins). A
     negative margin (above ``-radius``) plans through gaps narrower than the robot: for a guide whose
     map over-draws obstacles, where the policy, not the path, keeps the robot clear."""
+    soft_plan_penalty: float | None = None
+    """When A* finds no path at any margin: None = no path (the planner waits, a guide points at the
+    goal); a number = the path crossing the fewest blocked cells, each costing ``1 + soft_plan_penalty``
+    free ones (:func:`~stereonav.navigation.planner.plan_on_map`), the way through over-drawn obstacles."""
     safety_margin: float = 0.04
     """Metres added to the radius for the arcs' safety check (≥ half a map cell's diagonal)."""
     snap_distance: float = 0.4
@@ -101,6 +105,8 @@ class PlannerConfig:
             raise ValueError("PlannerConfig needs map_resolution > 0 and plan_window > 0")
         if not self.plan_margins or min(self.plan_margins) <= -self.robot.radius:
             raise ValueError(f"plan_margins must be a non-empty tuple of margins > -radius ({-self.robot.radius} m)")
+        if self.soft_plan_penalty is not None and not self.soft_plan_penalty > 0:
+            raise ValueError(f"soft_plan_penalty must be > 0 or None, got {self.soft_plan_penalty}")
         if not 0 < self.occupancy_threshold < 1:
             raise ValueError(f"occupancy_threshold must be in (0, 1), got {self.occupancy_threshold}")
         if len(self.odometry_noise) != 2 or min(self.odometry_noise) < 0:
@@ -230,6 +236,8 @@ class PlannerAgent:
         seed = zlib.crc32(f"{cfg.seed}:{info.get('scene')}:{info.get('episode_id')}".encode())
         self.odometry.reset(info.get("pose", np.zeros(3)), seed=seed)
         self.path: np.ndarray | None = None
+        self.soft_path = False
+        """The path crosses blocked cells (``soft_plan_penalty``'s fallback)."""
         self._since_plan = math.inf
         self.steps = 0
         self.replans = 0
@@ -292,17 +300,22 @@ class PlannerAgent:
         # Without a path (none found) wait for the periodic replan: a failing A* floods the map.
         need = self._since_plan >= cfg.replan_every
         plan_map = self._plan_map(occ, pose, goal)
+        blocked = inflate(plan_map, cfg.robot.radius + min(cfg.plan_margins))
         if not need and self.path is not None:
             _, lateral = P.project_on_path(self.path, pose[:2])
             # On the map A* saw, at its smallest margin; the last leg may end on a snapped goal.
-            blocked = inflate(plan_map, cfg.robot.radius + min(cfg.plan_margins))
-            legs = self.path[:-1] if len(self.path) > 2 else self.path
-            need = lateral > cfg.replan_distance or P.path_blocked(blocked, legs)
+            # A soft path crosses blocked cells by design: only the periodic replan renews it.
+            need = lateral > cfg.replan_distance or (not self.soft_path and P.path_blocked(blocked, self._legs()))
         if need:
             self.path = P.plan_on_map(plan_map, pose[:2], goal, cfg.robot.radius, cfg.plan_margins,
-                                      cfg.snap_distance)
+                                      cfg.snap_distance, cfg.soft_plan_penalty)
+            self.soft_path = self.path is not None and P.path_blocked(blocked, self._legs())
             self._since_plan = 0
             self.replans += 1
+
+    def _legs(self) -> np.ndarray:
+        assert self.path is not None
+        return self.path[:-1] if len(self.path) > 2 else self.path
 
     def _safety_map(self, occ: OccupancyMap, pose: np.ndarray) -> OccupancyMap:
         """The map inflated for the arc check; shrunk when the robot already stands in the inflation.
@@ -340,7 +353,8 @@ than twice as many frames as occupied is cleared, so that stereo noise does not 
 
 
 MAP_OPTIONS = ("occupancy_threshold", "miss_weight", "max_range", "memory", "map_resolution", "plan_window",
-               "plan_margins", "snap_distance", "replan_every", "replan_distance", "lookahead", "stop_distance",
+               "plan_margins", "soft_plan_penalty", "snap_distance", "replan_every", "replan_distance", "lookahead",
+               "stop_distance",
                "horizon", "n_v", "n_w", "lateral_weight", "heading_weight", "safety_margin", "map_size")
 """The :class:`PlannerConfig` fields ``stereonav eval --map-option`` may set (all but the robot,
 the odometry noise, which has its own flag, and the seed)."""
