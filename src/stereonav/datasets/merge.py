@@ -16,6 +16,7 @@ from __future__ import annotations
 import datetime as _dt
 import os
 import shutil
+from collections.abc import Sequence
 from pathlib import Path
 
 from stereonav import constants as K
@@ -45,14 +46,14 @@ def _place(src: Path, dst: Path) -> None:
         shutil.copy2(src, dst)
 
 
-def merge_datasets(sources: list[str | Path], out: str | Path) -> dict:
-    """Write the union of ``sources`` to ``out`` (which must not exist); returns counts.
+def merge_datasets(source_dirs: Sequence[str | Path], out_dir: str | Path) -> dict:
+    """Write the union of ``source_dirs`` to ``out_dir`` (which must not exist); returns counts.
 
     Raises :class:`DatasetError` naming the source and field when the sources disagree, and when
     two of them hold the same episode.
     """
-    sources = [Path(s) for s in sources]
-    out = Path(out)
+    sources = [Path(s) for s in source_dirs]
+    out = Path(out_dir)
     if len(sources) < 2:
         raise DatasetError("merge needs at least two source datasets")
     if len(set(s.resolve() for s in sources)) != len(sources):
