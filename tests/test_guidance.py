@@ -241,10 +241,29 @@ def test_odometry_noise_reaches_the_guide_and_is_refused_where_nothing_maps(tmp_
         make_agent("planner", odometry_noise=(-0.1, 0.0))
 
 
+def _drive_beside(agent, shadow, env, steps: int, shadow_voxels):
+    """Drive ``agent`` in ``env`` (apartment_0's first episode, a fixed command) while ``shadow`` (a
+    PathGuide) maps the same steps from ``shadow_voxels(obs)``; the two guides' maps must be equal."""
+    from stereonav.envs.episodes import load_episodes
+
+    obs, info = env.reset(options={"episode": load_episodes("apartment_0")[0]})
+    agent.reset(info)
+    shadow.reset(info)
+    for _ in range(steps):
+        agent.act(obs, info)
+        shadow.waypoint(obs, info, voxels=shadow_voxels(obs))
+        obs, _, terminated, truncated, info = env.step(np.array([0.3, 0.4], dtype=np.float32))
+        if terminated or truncated:
+            break
+    assert shadow.map.hits.sum() > 0
+    assert np.array_equal(agent._guide.map.hits, shadow.map.hits)
+    assert np.array_equal(agent._guide.map.misses, shadow.map.misses)
+    return obs, info
+
+
 def test_an_oracle_guide_maps_the_ground_truth_while_the_policy_reads_its_own_voxels(tmp_path):
     """guide_voxels="ground-truth": the guide's map is exactly a ground-truth PathGuide's on the same steps."""
     from stereonav.envs import PointNavEnv
-    from stereonav.envs.episodes import load_episodes
     from stereonav.errors import StereoNavError
     from stereonav.expert.guidance import make_path_guide
     from stereonav.geometry.camera import CameraSpec
@@ -260,18 +279,7 @@ def test_an_oracle_guide_maps_the_ground_truth_while_the_policy_reads_its_own_vo
     shadow = make_path_guide(None, "gt", cam, model.config.grid)
     env = PointNavEnv("apartment_0", resolution=cam.resolution, max_steps=4, with_voxels=True)
     try:
-        obs, info = env.reset(options={"episode": load_episodes("apartment_0")[0]})
-        agent.reset(info)
-        shadow.reset(info)
-        for _ in range(4):
-            agent.act(obs, info)
-            shadow.waypoint(obs, info, voxels=np.asarray(obs[K.VOXELS]))
-            obs, _, terminated, truncated, info = env.step(np.array([0.3, 0.4], dtype=np.float32))
-            if terminated or truncated:
-                break
-        assert shadow.map.hits.sum() > 0
-        assert np.array_equal(agent._guide.map.hits, shadow.map.hits)
-        assert np.array_equal(agent._guide.map.misses, shadow.map.misses)
+        obs, info = _drive_beside(agent, shadow, env, 4, lambda o: np.asarray(o[K.VOXELS]))
         del obs[K.VOXELS]
         with pytest.raises(KeyError, match="VOXELS"):
             agent.act(obs, info)
@@ -318,7 +326,6 @@ def test_map_options_set_the_guide_s_and_the_planner_s_map_and_are_checked(tmp_p
 def test_an_sgbm_guide_maps_sgbm_s_voxels_of_the_same_pair():
     """guide_voxels="sgbm": the guide's map is exactly an SGBM PathGuide's on the same steps."""
     from stereonav.envs import PointNavEnv
-    from stereonav.envs.episodes import load_episodes
     from stereonav.expert.guidance import make_path_guide
     from stereonav.geometry.camera import CameraSpec
     from stereonav.navigation.planner_agent import SGBMVoxels
@@ -332,17 +339,6 @@ def test_an_sgbm_guide_maps_sgbm_s_voxels_of_the_same_pair():
     shadow = make_path_guide(SGBMVoxels(cam, model.config.grid), "sgbm", cam, model.config.grid)
     env = PointNavEnv("apartment_0", resolution=cam.resolution, max_steps=3)
     try:
-        obs, info = env.reset(options={"episode": load_episodes("apartment_0")[0]})
-        agent.reset(info)
-        shadow.reset(info)
-        for _ in range(3):
-            agent.act(obs, info)
-            shadow.waypoint(obs, info)
-            obs, _, terminated, truncated, info = env.step(np.array([0.3, 0.4], dtype=np.float32))
-            if terminated or truncated:
-                break
-        assert shadow.map.hits.sum() > 0
-        assert np.array_equal(agent._guide.map.hits, shadow.map.hits)
-        assert np.array_equal(agent._guide.map.misses, shadow.map.misses)
+        _drive_beside(agent, shadow, env, 3, lambda o: None)
     finally:
         env.close()
