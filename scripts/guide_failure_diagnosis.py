@@ -19,8 +19,8 @@ import numpy as np
 from stereonav.cli.options import key_value
 from stereonav.envs import PointNavEnv
 from stereonav.envs.episodes import validation_episodes_for_scene
+from stereonav.geometry.fusion import world_to_robot3
 from stereonav.geometry.robot import RobotSpec
-from stereonav.navigation.occupancy import OccupancyMap
 from stereonav.pipeline.agents import make_agent
 
 NEAR = 0.1
@@ -29,14 +29,8 @@ NEAR = 0.1
 
 def _world_to_odometry(points: np.ndarray, start: np.ndarray) -> np.ndarray:
     """(N, 2) world points → the odometry frame of the episode's start pose (the guide's map frame)."""
-    c, s = np.cos(start[2]), np.sin(start[2])
-    d = points - start[:2]
-    return np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], axis=1)
-
-
-def _obstacle_centres(occ: OccupancyMap) -> np.ndarray:
-    rows, cols = np.nonzero(occ.grid)
-    return np.stack([occ.origin[0] + (cols + 0.5) * occ.resolution, occ.origin[1] + (rows + 0.5) * occ.resolution], 1)
+    flat = np.concatenate([points, np.zeros((len(points), 1))], axis=1)
+    return world_to_robot3(flat, start)[:, :2]
 
 
 def diagnose(agent, env: PointNavEnv, episode) -> dict:
@@ -57,7 +51,8 @@ def diagnose(agent, env: PointNavEnv, episode) -> dict:
               "ended_without_path": bool(ended_without_path and not info["success"])}
     if not info["success"]:
         guide = agent._guide
-        centres = _obstacle_centres(env.occupancy_map)
+        world = env.occupancy_map
+        centres = world.cell_to_world(np.argwhere(world.grid))  # (N, 2) centres of the true obstacle cells
         pose = np.asarray(info["pose"], dtype=np.float64)
         near = centres[np.hypot(*(centres - pose[:2]).T) < RobotSpec().radius + NEAR]
         mapped = guide.map.occupancy_map(guide.config.miss_weight)

@@ -13,7 +13,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "scenes": ("scenes", "list the named scenes: name, split, style, size, rooms"),
     "render": ("render", "render a stereo pair, depth, voxels and the top-down map of a scene as PNGs"),
     "collect": ("collect", "collect expert demonstrations (or a DAgger round) into a dataset directory"),
-    "dataset": ("dataset", "inspect or validate a demonstration dataset"),
+    "dataset": ("dataset", "inspect, validate or merge demonstration datasets"),
     "train": ("train", "train a method on a dataset (modular for snn)"),
     "eval": ("eval", "evaluate a method on the fixed episodes of some scenes"),
     "reproduce": ("reproduce", "collect → train every method → eval → report"),

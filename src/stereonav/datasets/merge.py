@@ -21,7 +21,7 @@ from pathlib import Path
 
 from stereonav import constants as K
 from stereonav.datasets import schema as S
-from stereonav.datasets.reader import DatasetError, episode_files, read_episode_info, read_meta
+from stereonav.datasets.reader import DatasetError, EpisodeInfo, read_meta, scan_episodes
 from stereonav.datasets.writer import write_meta, write_split
 
 MUST_AGREE = ("modality", "frame_keys", "camera", "grid", "robot", "control_period", "depth_scale")
@@ -69,15 +69,15 @@ def merge_datasets(source_dirs: Sequence[str | Path], out_dir: str | Path) -> di
                     f"{metas[0].get(field)!r}; only datasets collected alike can be merged"
                 )
 
-    files: dict[str, tuple[Path, Path]] = {}  # file name -> (source dataset, episode file)
+    files: dict[str, tuple[Path, EpisodeInfo]] = {}  # file name -> (source dataset, its episode)
     for src in sources:
-        for path in episode_files(src):
-            if path.name in files:
+        for info in scan_episodes(src):
+            if info.path.name in files:
                 raise DatasetError(
-                    f"episode {path.name} is in both {files[path.name][0]} and {src}: sources must hold "
-                    "disjoint episodes (collect the second with other scenes or episode ids)"
+                    f"episode {info.path.name} is in both {files[info.path.name][0]} and {src}: sources must "
+                    "hold disjoint episodes (collect the second with other scenes or episode ids)"
                 )
-            files[path.name] = (src, path)
+            files[info.path.name] = (src, info)
     if not files:
         raise DatasetError(f"none of {', '.join(map(str, sources))} holds a finished episode")
 
@@ -100,9 +100,8 @@ def merge_datasets(source_dirs: Sequence[str | Path], out_dir: str | Path) -> di
         write_meta(tmp, meta)
         keys: dict[str, list[str]] = {K.TRAIN: [], K.VAL: []}
         frames = 0
-        for name, (_src, path) in sorted(files.items()):
-            info = read_episode_info(path)
-            _place(path, tmp / S.EPISODES_DIR / name)
+        for name, (_src, info) in sorted(files.items()):
+            _place(info.path, tmp / S.EPISODES_DIR / name)
             keys.setdefault(info.split, []).append(info.key)
             frames += info.num_frames
         write_split(tmp, keys)

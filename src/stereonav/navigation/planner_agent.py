@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 import zlib
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -300,22 +300,23 @@ class PlannerAgent:
         # Without a path (none found) wait for the periodic replan: a failing A* floods the map.
         need = self._since_plan >= cfg.replan_every
         plan_map = self._plan_map(occ, pose, goal)
-        blocked = inflate(plan_map, cfg.robot.radius + min(cfg.plan_margins))
         if not need and self.path is not None:
             _, lateral = P.project_on_path(self.path, pose[:2])
-            # On the map A* saw, at its smallest margin; the last leg may end on a snapped goal.
             # A soft path crosses blocked cells by design: only the periodic replan renews it.
-            need = lateral > cfg.replan_distance or (not self.soft_path and P.path_blocked(blocked, self._legs()))
+            need = lateral > cfg.replan_distance or (not self.soft_path and self._path_blocked(plan_map))
         if need:
             self.path = P.plan_on_map(plan_map, pose[:2], goal, cfg.robot.radius, cfg.plan_margins,
                                       cfg.snap_distance, cfg.soft_plan_penalty)
-            self.soft_path = self.path is not None and P.path_blocked(blocked, self._legs())
+            # only the soft fallback returns a path through blocked cells
+            self.soft_path = cfg.soft_plan_penalty is not None and self.path is not None and self._path_blocked(plan_map)
             self._since_plan = 0
             self.replans += 1
 
-    def _legs(self) -> np.ndarray:
+    def _path_blocked(self, plan_map: OccupancyMap) -> bool:
+        """The path crosses the map A* saw at its smallest margin (the last leg may end on a snapped goal)."""
         assert self.path is not None
-        return self.path[:-1] if len(self.path) > 2 else self.path
+        blocked = inflate(plan_map, self.config.robot.radius + min(self.config.plan_margins))
+        return P.path_blocked(blocked, self.path[:-1] if len(self.path) > 2 else self.path)
 
     def _safety_map(self, occ: OccupancyMap, pose: np.ndarray) -> OccupancyMap:
         """The map inflated for the arc check; shrunk when the robot already stands in the inflation.
@@ -352,10 +353,7 @@ Exact voxels are kept for good; estimated ones only within 3 m, and a cell seen 
 than twice as many frames as occupied is cleared, so that stereo noise does not wall the robot in."""
 
 
-MAP_OPTIONS = ("occupancy_threshold", "miss_weight", "max_range", "memory", "map_resolution", "plan_window",
-               "plan_margins", "soft_plan_penalty", "snap_distance", "replan_every", "replan_distance", "lookahead",
-               "stop_distance",
-               "horizon", "n_v", "n_w", "lateral_weight", "heading_weight", "safety_margin", "map_size")
+MAP_OPTIONS = tuple(f.name for f in fields(PlannerConfig) if f.name not in ("robot", "odometry_noise", "seed"))
 """The :class:`PlannerConfig` fields ``stereonav eval --map-option`` may set (all but the robot,
 the odometry noise, which has its own flag, and the seed)."""
 

@@ -147,22 +147,22 @@ def _onnx_model(method: str, path: Path, engine: str = "onnxruntime"):
 
 
 def make_planner_agent(perception: str = "gt", checkpoint=None, camera: CameraSpec | None = None,
-                       config=None):
+                       config=None, overrides: dict | None = None):
     """The ``planner`` method on one perception source (``PLANNER_PERCEPTIONS``).
 
-    ``config`` defaults to ``PlannerConfig(**PERCEPTION_DEFAULTS[perception])``.
+    ``config`` defaults to the source's ``PERCEPTION_DEFAULTS`` with ``overrides`` (``PlannerConfig``
+    fields: ``--map-option``, the odometry noise) on top (:func:`~stereonav.navigation.planner_agent.planner_config`).
 
     ``snn`` reads its grids from an SNN checkpoint (``checkpoint``, default the shipped one) and
     runs with that checkpoint's camera; ``gt`` and ``sgbm`` with ``camera`` (default ``CameraSpec()``).
     """
     from stereonav.navigation.planner_agent import (
-        PERCEPTION_DEFAULTS,
         PERCEPTIONS,
         GroundTruthVoxels,
         PlannerAgent,
-        PlannerConfig,
         SGBMVoxels,
         SNNVoxels,
+        planner_config,
     )
 
     if perception not in PERCEPTIONS:
@@ -171,7 +171,11 @@ def make_planner_agent(perception: str = "gt", checkpoint=None, camera: CameraSp
         raise StereoNavError(f"the planner with perception {perception!r} takes no checkpoint (only 'snn' does)")
     camera = camera or CameraSpec()
     grid = GridSpec()
-    config = config or PlannerConfig(**PERCEPTION_DEFAULTS[perception])
+    if config is None:
+        try:
+            config = planner_config(perception, overrides)
+        except ValueError as exc:
+            raise StereoNavError(f"--map-option: {exc}" if set(overrides or {}) - {"odometry_noise"} else str(exc)) from exc
     source: GroundTruthVoxels | SGBMVoxels | SNNVoxels
     if perception == "gt":
         source = GroundTruthVoxels()
@@ -194,18 +198,7 @@ def make_planner_eval_agent(checkpoint=None, camera: CameraSpec | None = None, p
     """The ``planner`` method's agent factory (its :class:`~stereonav.methods.MethodSpec`).
 
     ``map_options``: :class:`PlannerConfig` fields over the perception source's defaults."""
-    from stereonav.navigation.planner_agent import PERCEPTIONS, planner_config
-
-    perception = perception or "gt"
-    config = None
-    if odometry_noise is not None or map_options:
-        if perception not in PERCEPTIONS:
-            raise StereoNavError(f"unknown planner perception {perception!r}; choose from {', '.join(PERCEPTIONS)}")
-        extra: dict = {}
-        if odometry_noise is not None:  # PlannerConfig checks that it is a pair
-            extra["odometry_noise"] = cast(tuple[float, float], tuple(odometry_noise))
-        try:
-            config = planner_config(perception, {**(map_options or {}), **extra})
-        except ValueError as exc:
-            raise StereoNavError(f"--map-option: {exc}" if map_options else str(exc)) from exc
-    return make_planner_agent(perception, checkpoint, camera, config=config)
+    overrides = dict(map_options or {})
+    if odometry_noise is not None:  # PlannerConfig checks that it is a pair
+        overrides["odometry_noise"] = cast(tuple[float, float], tuple(odometry_noise))
+    return make_planner_agent(perception or "gt", checkpoint, camera, overrides=overrides)
