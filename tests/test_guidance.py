@@ -342,3 +342,161 @@ def test_an_sgbm_guide_maps_sgbm_s_voxels_of_the_same_pair():
         _drive_beside(agent, shadow, env, 3, lambda o: None)
     finally:
         env.close()
+
+
+def _first_episode() -> dict:
+    """reset options for apartment_0's first episode (a bare reset draws one at random)."""
+    from stereonav.envs.episodes import load_episodes
+
+    return {"episode": load_episodes("apartment_0")[0]}
+
+
+def test_an_agreement_guide_maps_only_the_predicted_voxels_sgbm_also_holds():
+    """guide_voxels="agree": the guide's map is a PathGuide's fed (own voxels > threshold) ∧ SGBM's voxels."""
+    from stereonav.envs import PointNavEnv
+    from stereonav.expert.guidance import make_path_guide
+    from stereonav.geometry.camera import CameraSpec
+    from stereonav.navigation.planner_agent import SGBMVoxels
+    from stereonav.policy.agent import LearnedAgent
+    from stereonav.policy.factory import build_model
+
+    cam = CameraSpec(96, 54)
+    torch.manual_seed(0)
+    model = build_model("snn", camera=cam, guidance="waypoint", norm="layer", voxel_decoder="lift").eval()
+    grid = model.config.grid
+    sgbm = SGBMVoxels(cam, grid)
+    env = PointNavEnv("apartment_0", resolution=cam.resolution, max_steps=3)
+    counts = {"sgbm": 0, "both": 0}
+    try:
+        probe = LearnedAgent(model, cam, grid, optimize=False, bf16=False)
+
+        def own(obs) -> np.ndarray:
+            with torch.inference_mode():
+                return model.predict_voxels(probe.batch(obs))[grid.n][0].float().numpy()
+
+        # an untrained head predicts ~0.5 everywhere: its median splits the grid in two
+        threshold = float(np.median(own(env.reset(options=_first_episode())[0])))
+        agent = LearnedAgent(model, cam, grid, guide_voxels="agree", optimize=False, bf16=False,
+                             guide_options={"occupancy_threshold": threshold})
+
+        def both(obs) -> np.ndarray:
+            theirs = sgbm(obs).astype(bool)
+            kept = (own(obs) > threshold) & theirs
+            counts["sgbm"] += int(theirs.sum())
+            counts["both"] += int(kept.sum())
+            return kept.astype(np.uint8)
+
+        _drive_beside(agent, make_path_guide(None, "sgbm", cam, grid), env, 3, both)
+    finally:
+        env.close()
+    assert 0 < counts["both"] < counts["sgbm"]  # the agreement drops some of SGBM's voxels, keeps some
+    with pytest.raises(ValueError, match="predicts none"):
+        LearnedAgent(build_model("gt-grid", guidance="waypoint"), guide_voxels="agree")
+
+
+@pytest.mark.parametrize("own_has_path", [True, False])
+def test_an_sgbm_fallback_guide_follows_sgbm_s_path_only_where_its_own_map_has_none(own_has_path):
+    """guide_voxels="sgbm-fallback": two maps, the agent's own and SGBM's, fused every step; the
+    waypoint is the own map's unless A* finds no path on it (forced here), then SGBM's map's."""
+    from stereonav.envs import PointNavEnv
+    from stereonav.expert.guidance import make_path_guide
+    from stereonav.geometry.camera import CameraSpec
+    from stereonav.navigation.planner_agent import SGBMVoxels
+    from stereonav.policy.agent import LearnedAgent
+    from stereonav.policy.factory import build_model
+
+    cam = CameraSpec(96, 54)
+    torch.manual_seed(0)
+    model = build_model("snn", camera=cam, guidance="waypoint", norm="layer", voxel_decoder="lift").eval()
+    grid = model.config.grid
+    env = PointNavEnv("apartment_0", resolution=cam.resolution, max_steps=3)
+    probe = LearnedAgent(model, cam, grid, optimize=False, bf16=False)
+
+    def own_voxels(obs) -> np.ndarray:
+        with torch.inference_mode():
+            return model.predict_voxels(probe.batch(obs))[grid.n][0].float().numpy()
+
+    # an untrained head predicts ~0.5 everywhere: its median splits the grid in two
+    options = {"occupancy_threshold": float(np.median(own_voxels(env.reset(options=_first_episode())[0])))}
+    agent = LearnedAgent(model, cam, grid, guide_voxels="sgbm-fallback", optimize=False, bf16=False,
+                         guide_options=options)
+    waypoints: list[np.ndarray] = []
+    step = agent._waypoint
+    agent._waypoint = lambda obs, info, voxels: waypoints.append(step(obs, info, voxels)) or waypoints[-1]
+    if not own_has_path:
+        replan = agent._guide._maybe_replan
+
+        def no_path(*args):
+            replan(*args)
+            agent._guide.path = None  # as when A* finds none on the own map
+
+        agent._guide._maybe_replan = no_path
+    sgbm = make_path_guide(SGBMVoxels(cam, grid), "sgbm", cam, grid, overrides=options)
+    own = make_path_guide(None, "snn", cam, grid, overrides=options)
+    try:
+        obs, info = env.reset(options=_first_episode())
+        for guide in (agent, sgbm, own):
+            guide.reset(info)
+        for _ in range(3):
+            voxels = own_voxels(obs) > options["occupancy_threshold"]
+            agent.act(obs, info)
+            from_sgbm, from_own = sgbm.waypoint(obs, info), own.waypoint(obs, info, voxels=voxels.astype(np.uint8))
+            assert np.array_equal(agent._second.map.hits, sgbm.map.hits)
+            assert np.array_equal(agent._guide.map.hits, own.map.hits)
+            np.testing.assert_allclose(waypoints[-1], from_own if own_has_path else from_sgbm)
+            obs, _, terminated, truncated, info = env.step(np.array([0.3, 0.4], dtype=np.float32))
+    finally:
+        env.close()
+    assert sgbm.map.hits.sum() > 0 and own.map.hits.sum() > 0
+    assert not np.allclose(from_sgbm, from_own)  # the two maps lead to different waypoints
+
+
+def test_a_map_agreement_guide_plans_on_the_cells_both_fused_maps_hold():
+    """guide_voxels="agree-map": the own and an SGBM map are fused every step as separate guides
+    would, and A* plans on their intersection (a guide handed that map gives the same waypoint)."""
+    from stereonav.envs import PointNavEnv
+    from stereonav.expert.guidance import make_path_guide
+    from stereonav.geometry.camera import CameraSpec
+    from stereonav.navigation.planner_agent import SGBMVoxels
+    from stereonav.policy.agent import LearnedAgent
+    from stereonav.policy.factory import build_model
+
+    cam = CameraSpec(96, 54)
+    torch.manual_seed(0)
+    model = build_model("snn", camera=cam, guidance="waypoint", norm="layer", voxel_decoder="lift").eval()
+    grid = model.config.grid
+    env = PointNavEnv("apartment_0", resolution=cam.resolution, max_steps=3)
+    probe = LearnedAgent(model, cam, grid, optimize=False, bf16=False)
+
+    def own_voxels(obs) -> np.ndarray:
+        with torch.inference_mode():
+            return model.predict_voxels(probe.batch(obs))[grid.n][0].float().numpy()
+
+    options = {"occupancy_threshold": float(np.median(own_voxels(env.reset(options=_first_episode())[0])))}
+    agent = LearnedAgent(model, cam, grid, guide_voxels="agree-map", optimize=False, bf16=False,
+                         guide_options=options)
+    waypoints: list[np.ndarray] = []
+    step = agent._waypoint
+    agent._waypoint = lambda obs, info, voxels: waypoints.append(step(obs, info, voxels)) or waypoints[-1]
+    sgbm = make_path_guide(SGBMVoxels(cam, grid), "sgbm", cam, grid, overrides=options)
+    own = make_path_guide(None, "snn", cam, grid, overrides=options)
+    try:
+        obs, info = env.reset(options=_first_episode())
+        for guide in (agent, sgbm, own):
+            guide.reset(info)
+        for _ in range(3):
+            voxels = (own_voxels(obs) > options["occupancy_threshold"]).astype(np.uint8)
+            agent.act(obs, info)
+            sgbm.update(obs, info)
+            expected = own.waypoint(obs, info, voxels=voxels, confirm=sgbm)
+            assert np.array_equal(agent._second.map.hits, sgbm.map.hits)
+            assert np.array_equal(agent._guide.map.hits, own.map.hits)
+            np.testing.assert_allclose(waypoints[-1], expected)
+            obs, _, terminated, truncated, info = env.step(np.array([0.3, 0.4], dtype=np.float32))
+    finally:
+        env.close()
+    both = own.map.occupied(own.config.miss_weight) & sgbm.map.occupied(sgbm.config.miss_weight)
+    assert 0 < both.sum() < own.map.occupied(own.config.miss_weight).sum()  # the agreement drops some own cells
+    with pytest.raises(ValueError, match="same size"):
+        own.waypoint(obs, info, voxels=voxels, confirm=make_path_guide(None, "snn", cam, grid,
+                                                                        overrides={"map_size": 10.0}))

@@ -32,8 +32,10 @@ PLANNER_PERCEPTIONS = ("gt", "sgbm", "snn")
 GUIDANCES = ("none", "waypoint")
 # What a waypoint guide maps: the agent's own voxels (deployment), the environment's ground-truth
 # ones (an oracle ablation: the policy still reads its own perception, so the difference is what the
-# perception costs the guide), or OpenCV SGBM's from the same stereo pair (a hybrid: no learning in
-# the map; eval --guide-voxels).
-GUIDE_VOXELS = ("own", "ground-truth", "sgbm")
+# perception costs the guide), OpenCV SGBM's from the same stereo pair (a hybrid: no learning in
+# the map), or the agent's own and SGBM's together (hybrids, docs/models.md): per frame only the voxels
+# both hold (agree), two fused maps and A* on the cells both hold (agree-map), or two fused maps and
+# SGBM's path only while the own map has none (sgbm-fallback). eval --guide-voxels.
+GUIDE_VOXELS = ("own", "ground-truth", "sgbm", "agree", "agree-map", "sgbm-fallback")
 # The formats `stereonav export` writes (which methods it can export: MethodSpec.exportable).
 EXPORT_FORMATS = ("onnx",)

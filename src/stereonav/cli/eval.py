@@ -53,7 +53,10 @@ def configure(p: argparse.ArgumentParser) -> None:
                    help="waypoint-guided learned agents: what the guide's map is built from; own = the agent's "
                         "predicted voxels (deployment, the default), ground-truth = the environment's (an oracle "
                         "ablation: the policy still reads its own perception, so the gap is what the perception "
-                        "costs the guide; docs/models.md), sgbm = OpenCV SGBM on the same stereo pair (a hybrid)")
+                        "costs the guide; docs/models.md), sgbm = OpenCV SGBM on the same stereo pair (a hybrid), "
+                        "agree = only the predicted voxels that SGBM also holds, agree-map = A* on the cells both the own "
+                        "and an SGBM map hold, sgbm-fallback = the own map's path, "
+                        "a second SGBM map's where the own map has none")
     p.add_argument("--map-option", type=key_value, action="append", default=[], metavar="KEY=VALUE",
                    help="the planner, and waypoint-guided learned agents' guides: a field of the odometry-fused "
                         "map and A* over the defaults for the voxels mapped (e.g. occupancy_threshold=0.7, "

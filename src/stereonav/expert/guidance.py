@@ -76,14 +76,13 @@ class PathGuide(PlannerAgent):
     def act(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
         raise TypeError("PathGuide gives waypoints (waypoint()), not actions; use PlannerAgent to drive")
 
-    def waypoint(self, observation: dict[str, np.ndarray], info: dict[str, Any],
-                 voxels: np.ndarray | None = None) -> np.ndarray:
-        """(3,) float32 ``(d, cos θ, sin θ)`` of this step's waypoint in the robot frame; updates the map.
+    def update(self, observation: dict[str, np.ndarray], info: dict[str, Any],
+               voxels: np.ndarray | None = None) -> np.ndarray:
+        """Fuse this step's voxels into the map (no planning); → the odometry pose.
 
         ``voxels``: this step's (n, n, n) grid when the caller already has it (a learned agent's own
         perception); else the guide's ``perception`` makes it from the observation.
         """
-        cfg = self.config
         if "pose" not in info:
             raise KeyError("waypoint guidance reads wheel odometry from info['pose']")
         if voxels is None:
@@ -92,11 +91,27 @@ class PathGuide(PlannerAgent):
             voxels = self.perception(observation)
         pose = self.odometry.update(info["pose"])
         self.observe(pose, voxels)
+        return pose
+
+    def waypoint(self, observation: dict[str, np.ndarray], info: dict[str, Any],
+                 voxels: np.ndarray | None = None, confirm: PathGuide | None = None) -> np.ndarray:
+        """(3,) float32 ``(d, cos θ, sin θ)`` of this step's waypoint in the robot frame; updates the map.
+
+        ``voxels``: as for :meth:`update`. ``confirm``: a second guide, already updated with this
+        step, whose map must hold a cell too for A* to treat it as an obstacle (two maps' agreement).
+        """
+        cfg = self.config
+        pose = self.update(observation, info, voxels)
         goal = P.goal_to_map(pose, observation[GOAL])
         self.steps += 1
         if math.hypot(*(goal - pose[:2])) <= cfg.stop_distance:
             return goal_in_robot_frame(pose, goal)
         occ = self.map.occupancy_map(cfg.miss_weight)
+        if confirm is not None:
+            other = confirm.map.occupancy_map(confirm.config.miss_weight)
+            if other.grid.shape != occ.grid.shape or other.origin != occ.origin:
+                raise ValueError("a confirming guide needs a map of the same size and resolution")
+            occ = OccupancyMap(occ.grid & other.grid, occ.origin, occ.resolution)
         self._maybe_replan(occ, pose, goal)
         path = self.path if self.path is not None else np.stack([pose[:2], goal])
         return goal_in_robot_frame(pose, self.target_on(occ, pose, path))

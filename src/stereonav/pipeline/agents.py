@@ -51,8 +51,10 @@ def make_agent(method: str, checkpoint: str | Path | None = None, camera: Camera
     waypoint-guided policies map with (:class:`~stereonav.navigation.planner_agent.WheelOdometry`);
     refused for an agent that uses none.
 
-    ``guide_voxels="ground-truth"``: a waypoint-guided learned agent whose guide maps the
-    environment's ground-truth voxels (:data:`~stereonav.constants.GUIDE_VOXELS`, an oracle ablation).
+    ``guide_voxels``: what a waypoint-guided learned agent's guide maps
+    (:data:`~stereonav.constants.GUIDE_VOXELS`): ``"ground-truth"`` the environment's voxels (an
+    oracle ablation), ``"sgbm"`` SGBM's, ``"agree"``, ``"agree-map"`` and ``"sgbm-fallback"`` its
+    own together with SGBM's.
 
     ``map_options``: :class:`~stereonav.navigation.planner_agent.PlannerConfig` fields (its
     ``occupancy_threshold``, ``miss_weight``, ...) of the map and A* of the planner, or of a
