@@ -1,0 +1,80 @@
+"""Where an SNN checkpoint and SGBM agree (docs/models.md, "Two maps"): precision and recall of the
+obstacle columns within 2 m, per frame, for the SNN's voxels, SGBM's, and their combinations.
+
+    python scripts/lift_sgbm_agreement.py DATA CHECKPOINT [--split all|train|val] [--frame-stride K]
+        [--out FILE.json]
+
+Prints one line per combination and writes the confusion counts to ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+from scipy.ndimage import binary_dilation
+
+from stereonav import constants as K
+from stereonav.datasets.reader import DatasetReader
+from stereonav.evaluation.perception import _load_predictor
+from stereonav.geometry.robot import RobotSpec, robot_top
+from stereonav.perception import metrics as M
+
+NEAR = 2.0
+"""Metres from the camera within which columns are scored (``stereonav perception``'s default)."""
+
+
+def combinations(snn: np.ndarray, sgbm: np.ndarray) -> dict[str, np.ndarray]:
+    """Per combination, the (n, n, n) bool voxels it keeps: ``snn`` probabilities, ``sgbm`` bool."""
+    cube = np.ones((3, 3, 3), dtype=bool)
+    return {
+        "snn >= 0.5": snn >= 0.5,
+        "snn >= 0.7": snn >= 0.7,
+        "sgbm": sgbm,
+        "both (snn >= 0.5 and sgbm)": (snn >= 0.5) & sgbm,
+        "snn >= 0.5 with an sgbm voxel within one voxel": (snn >= 0.5) & binary_dilation(sgbm, cube),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("data")
+    ap.add_argument("checkpoint")
+    ap.add_argument("--split", default="all", choices=("all", "train", "val"))
+    ap.add_argument("--frame-stride", type=int, default=10)
+    ap.add_argument("--out", default=None)
+    args = ap.parse_args()
+    reader = DatasetReader(args.data)
+    camera, grid = reader.camera, reader.grid
+    snn, _ = _load_predictor("snn", args.checkpoint, camera, grid)
+    sgbm, _ = _load_predictor("sgbm", None, camera, grid)
+    top = robot_top(camera, RobotSpec())
+    near = M.column_ranges(grid) <= NEAR
+    jobs = [(e, t) for e in reader.episodes(args.split) for t in range(0, e.num_frames, args.frame_stride)]
+    scores: dict[str, M.Confusion] = {}
+    for start in range(0, len(jobs), 8):
+        chunk = jobs[start:start + 8]
+        frames = [reader.frame(e, t, keys=(K.LEFT, K.RIGHT, K.VOXELS)) for e, t in chunk]
+        left = np.stack([f[K.LEFT] for f in frames])  # (B, H, W, 3)
+        right = np.stack([f[K.RIGHT] for f in frames])
+        predicted = snn(left, right)
+        finest = predicted[max(predicted)]  # (B, n, n, n) probabilities
+        stereo = sgbm(left, right)[grid.n] > 0.5
+        for i, frame in enumerate(frames):
+            truth = M.obstacle_columns(np.asarray(frame[K.VOXELS], dtype=bool), grid, top)
+            for name, voxels in combinations(finest[i], stereo[i]).items():
+                scores.setdefault(name, M.Confusion()).add(M.obstacle_columns(voxels, grid, top), truth, near)
+    reader.close()
+    results = {"data": args.data, "checkpoint": args.checkpoint, "split": args.split, "frames": len(jobs),
+               "frame_stride": args.frame_stride, "max_range_m": NEAR,
+               "columns": {name: c.to_dict() for name, c in scores.items()}}
+    for name, c in scores.items():
+        print(f"{name:50s} precision {c.precision:.3f}  recall {c.recall:.3f}")
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump(results, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
