@@ -108,3 +108,15 @@ def test_demo_with_the_ground_truth_grid_policy(tmp_path, capsys):
     rec = json.loads((out / "episodes.jsonl").read_text().splitlines()[0])
     assert rec["method"] == "gt-grid" and rec["steps"] >= 1
     assert len(_gif_delays_ms(out / "demo.gif")) >= 2
+
+
+def test_demo_with_an_sgbm_fallback_guide(tmp_path, capsys):
+    from stereonav.cli.main import main
+
+    out = tmp_path / "demo_fb"
+    assert main(["demo", "--guide-voxels", "sgbm-fallback", "--out", str(out), "--scenes", "apartment_5",
+                 "--max-steps", "3", "--no-animation"]) == 0
+    rec = json.loads((out / "episodes.jsonl").read_text().splitlines()[0])
+    assert rec["guide_voxels"] == "sgbm-fallback" and rec["steps"] >= 1
+    with pytest.raises(SystemExit):
+        main(["demo", "--guide-voxels", "ground-truth", "--out", str(out)])

@@ -25,6 +25,11 @@ def configure(p: argparse.ArgumentParser) -> None:
                    help="snn: StereoVoxelNet from the stereo pair; gt-grid: the policy on ground-truth voxels "
                         "(the upper bound, simulation only)")
     p.add_argument("--checkpoint", default=None, help="a checkpoint of --method (default: the one shipped in the package)")
+    from stereonav.constants import GUIDE_VOXELS
+
+    p.add_argument("--guide-voxels", choices=[g for g in GUIDE_VOXELS if g != "ground-truth"], default="own",
+                   help="snn: what the waypoint guide maps (as for `stereonav eval`); sgbm-fallback, SGBM's map's "
+                        "path where the SNN's own map has none, reaches more goals in new scenes (docs/models.md)")
     p.add_argument("--no-animation", action="store_true", help="skip the GIF (faster)")
     p.add_argument("--frame-stride", type=int, default=3, help="animate every k-th control step")
     p.add_argument("--max-steps", type=int, default=300, help="step limit per demo episode")
@@ -170,7 +175,7 @@ def run(args: argparse.Namespace) -> int:
         from stereonav.evaluation.rerun_log import RerunLogger, predicted_voxels
 
         logger = RerunLogger(args.rerun)
-    agent = make_agent(args.method, args.checkpoint)
+    agent = make_agent(args.method, args.checkpoint, guide_voxels=args.guide_voxels)
     assert isinstance(agent, LearnedAgent)  # the demo's methods (snn, gt-grid) are learned
     gt = K.VOXELS in agent.needs  # an agent on ground-truth voxels (simulation only)
     camera = agent.camera
@@ -214,7 +219,8 @@ def run(args: argparse.Namespace) -> int:
                 rec = run_episode(env, agent, ep, on_step=capture,
                                   on_action=None if logger is None else lambda step, action: logger.command(action))
                 outcome = episode_outcome(rec, args.max_steps)
-                rec.update(method=args.method, split=get_scene(scene).split, outcome=outcome)
+                rec.update(method=args.method, split=get_scene(scene).split, outcome=outcome,
+                           guide_voxels=args.guide_voxels)
                 if logger is not None:
                     logger.text(f"{scene} episode {ep.episode_id}: {outcome}")
                 records.append(rec)
