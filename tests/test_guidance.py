@@ -394,109 +394,106 @@ def test_an_agreement_guide_maps_only_the_predicted_voxels_sgbm_also_holds():
         LearnedAgent(build_model("gt-grid", guidance="waypoint"), guide_voxels="agree")
 
 
+class _TwoMapRig:
+    """An untrained guided lift SNN agent with a two-map guide (``agree-map`` or ``sgbm-fallback``),
+    its waypoints recorded, beside a separate own-voxel guide and SGBM guide for comparison."""
+
+    def __init__(self, guide_voxels: str) -> None:
+        from stereonav.envs import PointNavEnv
+        from stereonav.expert.guidance import make_path_guide
+        from stereonav.geometry.camera import CameraSpec
+        from stereonav.navigation.planner_agent import SGBMVoxels
+        from stereonav.policy.agent import LearnedAgent
+        from stereonav.policy.factory import build_model
+
+        cam = CameraSpec(96, 54)
+        torch.manual_seed(0)
+        self.model = build_model("snn", camera=cam, guidance="waypoint", norm="layer", voxel_decoder="lift").eval()
+        grid = self.grid = self.model.config.grid
+        self.env = PointNavEnv("apartment_0", resolution=cam.resolution, max_steps=3)
+        self._probe = LearnedAgent(self.model, cam, grid, optimize=False, bf16=False)
+        # an untrained head predicts ~0.5 everywhere: its median splits the grid in two
+        first = self.probabilities(self.env.reset(options=_first_episode())[0])
+        self.options = {"occupancy_threshold": float(np.median(first))}
+        self.agent = LearnedAgent(self.model, cam, grid, guide_voxels=guide_voxels, optimize=False, bf16=False,
+                                  guide_options=self.options)
+        self.waypoints: list[np.ndarray] = []
+        step = self.agent._waypoint
+
+        def recorded(obs, info, voxels):
+            self.waypoints.append(step(obs, info, voxels))
+            return self.waypoints[-1]
+
+        self.agent._waypoint = recorded
+        self.sgbm = make_path_guide(SGBMVoxels(cam, grid), "sgbm", cam, grid, overrides=self.options)
+        self.own = make_path_guide(None, "snn", cam, grid, overrides=self.options)
+
+    def probabilities(self, obs) -> np.ndarray:
+        with torch.inference_mode():
+            return self.model.predict_voxels(self._probe.batch(obs))[self.grid.n][0].float().numpy()
+
+    def own_voxels(self, obs) -> np.ndarray:
+        return (self.probabilities(obs) > self.options["occupancy_threshold"]).astype(np.uint8)
+
+    def drive(self, steps: int, check) -> None:
+        """``steps`` steps of a fixed command; ``check(obs, info)`` after the agent acted on each."""
+        try:
+            obs, info = self.env.reset(options=_first_episode())
+            for guide in (self.agent, self.sgbm, self.own):
+                guide.reset(info)
+            for _ in range(steps):
+                self.agent.act(obs, info)
+                check(obs, info)
+                assert np.array_equal(self.agent._second.map.hits, self.sgbm.map.hits)
+                assert np.array_equal(self.agent._guide.map.hits, self.own.map.hits)
+                obs, _, terminated, truncated, info = self.env.step(np.array([0.3, 0.4], dtype=np.float32))
+        finally:
+            self.env.close()
+
+
 @pytest.mark.parametrize("own_has_path", [True, False])
 def test_an_sgbm_fallback_guide_follows_sgbm_s_path_only_where_its_own_map_has_none(own_has_path):
     """guide_voxels="sgbm-fallback": two maps, the agent's own and SGBM's, fused every step; the
     waypoint is the own map's unless A* finds no path on it (forced here), then SGBM's map's."""
-    from stereonav.envs import PointNavEnv
-    from stereonav.expert.guidance import make_path_guide
-    from stereonav.geometry.camera import CameraSpec
-    from stereonav.navigation.planner_agent import SGBMVoxels
-    from stereonav.policy.agent import LearnedAgent
-    from stereonav.policy.factory import build_model
-
-    cam = CameraSpec(96, 54)
-    torch.manual_seed(0)
-    model = build_model("snn", camera=cam, guidance="waypoint", norm="layer", voxel_decoder="lift").eval()
-    grid = model.config.grid
-    env = PointNavEnv("apartment_0", resolution=cam.resolution, max_steps=3)
-    probe = LearnedAgent(model, cam, grid, optimize=False, bf16=False)
-
-    def own_voxels(obs) -> np.ndarray:
-        with torch.inference_mode():
-            return model.predict_voxels(probe.batch(obs))[grid.n][0].float().numpy()
-
-    # an untrained head predicts ~0.5 everywhere: its median splits the grid in two
-    options = {"occupancy_threshold": float(np.median(own_voxels(env.reset(options=_first_episode())[0])))}
-    agent = LearnedAgent(model, cam, grid, guide_voxels="sgbm-fallback", optimize=False, bf16=False,
-                         guide_options=options)
-    waypoints: list[np.ndarray] = []
-    step = agent._waypoint
-    agent._waypoint = lambda obs, info, voxels: waypoints.append(step(obs, info, voxels)) or waypoints[-1]
+    rig = _TwoMapRig("sgbm-fallback")
+    guide = rig.agent._guide
     if not own_has_path:
-        replan = agent._guide._maybe_replan
+        replan = guide._maybe_replan
 
         def no_path(*args):
             replan(*args)
-            agent._guide.path = None  # as when A* finds none on the own map
+            guide.path = None  # as when A* finds none on the own map
 
-        agent._guide._maybe_replan = no_path
-    sgbm = make_path_guide(SGBMVoxels(cam, grid), "sgbm", cam, grid, overrides=options)
-    own = make_path_guide(None, "snn", cam, grid, overrides=options)
-    try:
-        obs, info = env.reset(options=_first_episode())
-        for guide in (agent, sgbm, own):
-            guide.reset(info)
-        for _ in range(3):
-            voxels = own_voxels(obs) > options["occupancy_threshold"]
-            agent.act(obs, info)
-            from_sgbm, from_own = sgbm.waypoint(obs, info), own.waypoint(obs, info, voxels=voxels.astype(np.uint8))
-            assert np.array_equal(agent._second.map.hits, sgbm.map.hits)
-            assert np.array_equal(agent._guide.map.hits, own.map.hits)
-            np.testing.assert_allclose(waypoints[-1], from_own if own_has_path else from_sgbm)
-            obs, _, terminated, truncated, info = env.step(np.array([0.3, 0.4], dtype=np.float32))
-    finally:
-        env.close()
-    assert sgbm.map.hits.sum() > 0 and own.map.hits.sum() > 0
-    assert not np.allclose(from_sgbm, from_own)  # the two maps lead to different waypoints
+        guide._maybe_replan = no_path
+    last: dict[str, np.ndarray] = {}
+
+    def check(obs, info):
+        last["sgbm"] = rig.sgbm.waypoint(obs, info)
+        last["own"] = rig.own.waypoint(obs, info, voxels=rig.own_voxels(obs))
+        np.testing.assert_allclose(rig.waypoints[-1], last["own" if own_has_path else "sgbm"])
+
+    rig.drive(3, check)
+    assert rig.sgbm.map.hits.sum() > 0 and rig.own.map.hits.sum() > 0
+    assert not np.allclose(last["sgbm"], last["own"])  # the two maps lead to different waypoints
 
 
 def test_a_map_agreement_guide_plans_on_the_cells_both_fused_maps_hold():
     """guide_voxels="agree-map": the own and an SGBM map are fused every step as separate guides
     would, and A* plans on their intersection (a guide handed that map gives the same waypoint)."""
-    from stereonav.envs import PointNavEnv
     from stereonav.expert.guidance import make_path_guide
-    from stereonav.geometry.camera import CameraSpec
-    from stereonav.navigation.planner_agent import SGBMVoxels
-    from stereonav.policy.agent import LearnedAgent
-    from stereonav.policy.factory import build_model
 
-    cam = CameraSpec(96, 54)
-    torch.manual_seed(0)
-    model = build_model("snn", camera=cam, guidance="waypoint", norm="layer", voxel_decoder="lift").eval()
-    grid = model.config.grid
-    env = PointNavEnv("apartment_0", resolution=cam.resolution, max_steps=3)
-    probe = LearnedAgent(model, cam, grid, optimize=False, bf16=False)
+    rig = _TwoMapRig("agree-map")
+    sgbm, own = rig.sgbm, rig.own
+    last: dict = {}
 
-    def own_voxels(obs) -> np.ndarray:
-        with torch.inference_mode():
-            return model.predict_voxels(probe.batch(obs))[grid.n][0].float().numpy()
+    def check(obs, info):
+        sgbm.update(obs, info)
+        last["voxels"], last["obs"], last["info"] = rig.own_voxels(obs), obs, info
+        np.testing.assert_allclose(rig.waypoints[-1], own.waypoint(obs, info, voxels=last["voxels"], confirm=sgbm))
 
-    options = {"occupancy_threshold": float(np.median(own_voxels(env.reset(options=_first_episode())[0])))}
-    agent = LearnedAgent(model, cam, grid, guide_voxels="agree-map", optimize=False, bf16=False,
-                         guide_options=options)
-    waypoints: list[np.ndarray] = []
-    step = agent._waypoint
-    agent._waypoint = lambda obs, info, voxels: waypoints.append(step(obs, info, voxels)) or waypoints[-1]
-    sgbm = make_path_guide(SGBMVoxels(cam, grid), "sgbm", cam, grid, overrides=options)
-    own = make_path_guide(None, "snn", cam, grid, overrides=options)
-    try:
-        obs, info = env.reset(options=_first_episode())
-        for guide in (agent, sgbm, own):
-            guide.reset(info)
-        for _ in range(3):
-            voxels = (own_voxels(obs) > options["occupancy_threshold"]).astype(np.uint8)
-            agent.act(obs, info)
-            sgbm.update(obs, info)
-            expected = own.waypoint(obs, info, voxels=voxels, confirm=sgbm)
-            assert np.array_equal(agent._second.map.hits, sgbm.map.hits)
-            assert np.array_equal(agent._guide.map.hits, own.map.hits)
-            np.testing.assert_allclose(waypoints[-1], expected)
-            obs, _, terminated, truncated, info = env.step(np.array([0.3, 0.4], dtype=np.float32))
-    finally:
-        env.close()
+    rig.drive(3, check)
     both = own.map.occupied(own.config.miss_weight) & sgbm.map.occupied(sgbm.config.miss_weight)
     assert 0 < both.sum() < own.map.occupied(own.config.miss_weight).sum()  # the agreement drops some own cells
     with pytest.raises(ValueError, match="same size"):
-        own.waypoint(obs, info, voxels=voxels, confirm=make_path_guide(None, "snn", cam, grid,
-                                                                        overrides={"map_size": 10.0}))
+        own.waypoint(last["obs"], last["info"], voxels=last["voxels"],
+                     confirm=make_path_guide(None, "snn", grid=rig.grid, overrides={"map_size": 10.0}))
