@@ -19,12 +19,12 @@ import time
 import numpy as np
 import torch
 
-from stereonav.constants import GUIDE_VOXELS
+from stereonav.constants import DEPLOYABLE_GUIDE_VOXELS
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--guide-voxels", choices=[g for g in GUIDE_VOXELS if g != "ground-truth"], default="own")
+    ap.add_argument("--guide-voxels", choices=DEPLOYABLE_GUIDE_VOXELS, default="own")
     ap.add_argument("--steps", type=int, default=40)
     ap.add_argument("--checkpoint", default=None, help="an SNN checkpoint (default: the shipped one)")
     ap.add_argument("--threads", type=int, default=2)

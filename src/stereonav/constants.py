@@ -37,5 +37,7 @@ GUIDANCES = ("none", "waypoint")
 # both hold (agree), two fused maps and A* on the cells both hold (agree-map), or two fused maps and
 # SGBM's path only while the own map has none (sgbm-fallback). eval --guide-voxels.
 GUIDE_VOXELS = ("own", "ground-truth", "sgbm", "agree", "agree-map", "sgbm-fallback")
+# Those a guide can map off the simulator (every one but the ground truth): demo and benchmark choices.
+DEPLOYABLE_GUIDE_VOXELS = tuple(g for g in GUIDE_VOXELS if g != "ground-truth")
 # The formats `stereonav export` writes (which methods it can export: MethodSpec.exportable).
 EXPORT_FORMATS = ("onnx",)

@@ -25,9 +25,9 @@ def configure(p: argparse.ArgumentParser) -> None:
                    help="snn: StereoVoxelNet from the stereo pair; gt-grid: the policy on ground-truth voxels "
                         "(the upper bound, simulation only)")
     p.add_argument("--checkpoint", default=None, help="a checkpoint of --method (default: the one shipped in the package)")
-    from stereonav.constants import GUIDE_VOXELS
+    from stereonav.constants import DEPLOYABLE_GUIDE_VOXELS
 
-    p.add_argument("--guide-voxels", choices=[g for g in GUIDE_VOXELS if g != "ground-truth"], default="own",
+    p.add_argument("--guide-voxels", choices=DEPLOYABLE_GUIDE_VOXELS, default="own",
                    help="snn: what the waypoint guide maps (as for `stereonav eval`); sgbm-fallback, SGBM's map's "
                         "path where the SNN's own map has none, reaches more goals in new scenes (docs/models.md)")
     p.add_argument("--no-animation", action="store_true", help="skip the GIF (faster)")

@@ -93,9 +93,11 @@ class PathGuide(PlannerAgent):
         self.observe(pose, voxels)
         return pose
 
-    def waypoint(self, observation: dict[str, np.ndarray], info: dict[str, Any],
-                 voxels: np.ndarray | None = None, confirm: PathGuide | None = None) -> np.ndarray:
-        """(3,) float32 ``(d, cos θ, sin θ)`` of this step's waypoint in the robot frame; updates the map.
+    def plan_step(self, observation: dict[str, np.ndarray], info: dict[str, Any],
+                  voxels: np.ndarray | None = None, confirm: PathGuide | None = None
+                  ) -> tuple[np.ndarray, np.ndarray, OccupancyMap | None]:
+        """Fuse this step's voxels and replan: → ``(pose, goal, map A* saw)`` for :meth:`aim`; the
+        map is None inside ``stop_distance`` of the goal (no planning there).
 
         ``voxels``: as for :meth:`update`. ``confirm``: a second guide, already updated with this
         step, whose map must hold a cell too for A* to treat it as an obstacle (two maps' agreement).
@@ -105,7 +107,7 @@ class PathGuide(PlannerAgent):
         goal = P.goal_to_map(pose, observation[GOAL])
         self.steps += 1
         if math.hypot(*(goal - pose[:2])) <= cfg.stop_distance:
-            return goal_in_robot_frame(pose, goal)
+            return pose, goal, None
         occ = self.map.occupancy_map(cfg.miss_weight)
         if confirm is not None:
             other = confirm.map.occupancy_map(confirm.config.miss_weight)
@@ -113,8 +115,21 @@ class PathGuide(PlannerAgent):
                 raise ValueError("a confirming guide needs a map of the same size and resolution")
             occ = OccupancyMap(occ.grid & other.grid, occ.origin, occ.resolution)
         self._maybe_replan(occ, pose, goal)
+        return pose, goal, occ
+
+    def aim(self, pose: np.ndarray, goal: np.ndarray, occ: OccupancyMap | None) -> np.ndarray:
+        """(3,) float32 ``(d, cos θ, sin θ)``: the waypoint of a :meth:`plan_step`, in the robot frame
+        (the goal itself inside ``stop_distance``; the straight line to it while A* has no path)."""
+        if occ is None:
+            return goal_in_robot_frame(pose, goal)
         path = self.path if self.path is not None else np.stack([pose[:2], goal])
         return goal_in_robot_frame(pose, self.target_on(occ, pose, path))
+
+    def waypoint(self, observation: dict[str, np.ndarray], info: dict[str, Any],
+                 voxels: np.ndarray | None = None, confirm: PathGuide | None = None) -> np.ndarray:
+        """(3,) float32 ``(d, cos θ, sin θ)`` of this step's waypoint in the robot frame; updates the map
+        (:meth:`plan_step`, then :meth:`aim`)."""
+        return self.aim(*self.plan_step(observation, info, voxels, confirm))
 
     def target_on(self, occ: OccupancyMap, pose: np.ndarray, path: np.ndarray) -> np.ndarray:
         """The farthest point ≤ ``lookahead`` along ``path`` in sight of the robot (≥ ``min_lookahead``)."""

@@ -39,19 +39,20 @@ def _make_guide(method: str, cfg, camera: CameraSpec, grid: GridSpec, odometry_n
                          f"{', '.join(method_names(lambda m: m.guide is not None))}")
     if guide_voxels == "ground-truth":
         return make_path_guide(None, "gt", camera, grid, odometry_noise=odometry_noise, overrides=overrides)
-    if guide_voxels in ("sgbm", "agree"):
-        from stereonav.navigation.planner_agent import SGBMVoxels
+    from stereonav.navigation.planner_agent import SGBMVoxels
 
-        if guide_voxels == "agree" and get_method(method).ground_truth_grid:
-            raise ValueError(f"an agreement guide maps predicted voxels that SGBM confirms; {method!r} predicts none")
-        if guide_voxels == "agree" and cfg.policy_grid != grid.n:
-            raise ValueError(f"an agreement guide maps the predicted {grid.n}³ voxels; this model's policy reads "
-                             f"{cfg.policy_grid}³ (use policy_grid={grid.n})")
+    if guide_voxels == "sgbm":
         return make_path_guide(SGBMVoxels(camera, grid), "sgbm", camera, grid, odometry_noise=odometry_noise,
                                overrides=overrides)
     if not get_method(method).ground_truth_grid and cfg.policy_grid != grid.n:
         raise ValueError(f"waypoint guidance maps the predicted {grid.n}³ voxels; this model's policy reads "
                          f"{cfg.policy_grid}³ (use policy_grid={grid.n})")
+    if guide_voxels == "agree":
+        if get_method(method).ground_truth_grid:
+            raise ValueError(f"an agreement guide maps predicted voxels that SGBM confirms; {method!r} predicts none")
+        # its perception is SGBM's, ANDed with the agent's own voxels each step (LearnedAgent._waypoint)
+        return make_path_guide(SGBMVoxels(camera, grid), "sgbm", camera, grid, odometry_noise=odometry_noise,
+                               overrides=overrides)
     return make_path_guide(None, guide, camera, grid, odometry_noise=odometry_noise, overrides=overrides)
 
 
@@ -161,12 +162,6 @@ class LearnedAgent:
         assert self._guide is not None  # called only for a guided agent
         if self.guide_voxels == "sgbm":
             return self._guide.waypoint(obs, info)  # the guide's own SGBM on the stereo pair
-        if self.guide_voxels == "agree":
-            # Only the voxels both estimates hold: the two err in different places (docs/models.md).
-            assert voxels is not None and self._guide.perception is not None
-            own = (voxels[0].float() > self._guide.config.occupancy_threshold).cpu().numpy()
-            grid = (own & self._guide.perception(obs).astype(bool)).astype(np.uint8)
-            return self._guide.waypoint(obs, info, voxels=grid)
         if self.needs_voxels or self.guide_voxels == "ground-truth":
             if VOXELS not in obs:
                 raise KeyError("a guide on ground-truth voxels needs the VOXELS observation (an environment made "
@@ -176,17 +171,23 @@ class LearnedAgent:
             assert voxels is not None  # _make_guide checked that the policy reads the full grid
             threshold = self._guide.config.occupancy_threshold
             grid = (voxels[0].float() > threshold).to(torch.uint8).cpu().numpy()
+        if self.guide_voxels == "agree":
+            # Only the voxels both estimates hold: the two err in different places (docs/models.md).
+            assert self._guide.perception is not None  # the agreement guide's perception is SGBM
+            grid = (grid.astype(bool) & self._guide.perception(obs).astype(bool)).astype(np.uint8)
         if self._second is None:
             return self._guide.waypoint(obs, info, voxels=grid)
         if self.guide_voxels == "agree-map":
             # A* avoids the cells both fused maps hold: a phantom one map keeps, the other clears.
             self._second.update(obs, info)
             return self._guide.waypoint(obs, info, voxels=grid, confirm=self._second)
-        waypoint = self._guide.waypoint(obs, info, voxels=grid)
-        # Both maps are kept every step; SGBM's path leads only while the own map has none (its
-        # phantom obstacles close the way more often than SGBM's do, docs/models.md).
-        fallback = self._second.waypoint(obs, info)
-        return fallback if self._guide.path is None and self._second.path is not None else waypoint
+        # sgbm-fallback: both maps are fused and replanned every step; SGBM's path leads only while the
+        # own map has none (its phantom obstacles close the way more often than SGBM's do, docs/models.md).
+        own = self._guide.plan_step(obs, info, voxels=grid)
+        second = self._second.plan_step(obs, info)
+        if self._guide.path is None and self._second.path is not None:
+            return self._second.aim(*second)
+        return self._guide.aim(*own)
 
     def reset(self, info: dict[str, Any]) -> None:
         """A new episode: forget the fused grids and the guide's map (the paper's policy keeps nothing)."""
