@@ -111,6 +111,21 @@ def test_onnx_agent_drives_as_the_torch_agent(tmp_path):
         make_agent("gt-grid", tmp_path)  # a directory is an export, for the onnx runtime only
 
 
+def test_a_guided_depth_baseline_exports_the_voxels_its_guide_maps(tmp_path):
+    """The depth → voxels step (scatter) is inside perceive.onnx, and matches PyTorch voxel for voxel."""
+    from stereonav.policy.export import example_inputs
+
+    torch.manual_seed(0)
+    model = build_model("mono-depth", camera=CAM, guidance="waypoint", norm="layer", head="classification",
+                        pretrained=False).eval()
+    batch = example_inputs(model.config, "mono-depth")
+    manifest = export_onnx(model, "mono-depth", tmp_path / "md", parity_batches=[batch])
+    assert manifest["perceive"]["outputs"] == ["h_o", "voxels"]
+    _, voxels = OnnxModel(tmp_path / "md").perceive(batch)
+    assert voxels.shape == (1, 64, 64, 64) and float(voxels.sum()) > 0
+    assert manifest["parity"]["max_abs_voxels"] == 0.0 and manifest["parity"]["actions_equal"] == 1
+
+
 def test_export_refuses_what_it_cannot_do(tmp_path):
     with pytest.raises(StereoNavError, match="OpenCV"):
         export_onnx(build_model("sgbm"), "sgbm", tmp_path / "x")

@@ -497,3 +497,34 @@ def test_a_map_agreement_guide_plans_on_the_cells_both_fused_maps_hold():
     with pytest.raises(ValueError, match="same size"):
         own.waypoint(last["obs"], last["info"], voxels=last["voxels"],
                      confirm=make_path_guide(None, "snn", grid=rig.grid, overrides={"map_size": 10.0}))
+
+
+@pytest.mark.parametrize("method", ["mono-depth", "stereo-depth"])
+def test_a_depth_baseline_s_guide_maps_the_voxels_of_its_predicted_depth(method):
+    """A waypoint-guided depth baseline: its guide's map is a PathGuide's fed the predicted depth's voxels."""
+    from stereonav.envs import PointNavEnv
+    from stereonav.expert.guidance import make_path_guide
+    from stereonav.geometry.camera import CameraSpec
+    from stereonav.perception.voxelize import depth_to_voxels
+    from stereonav.policy.agent import LearnedAgent
+    from stereonav.policy.factory import build_model
+
+    cam = CameraSpec(96, 54)
+    torch.manual_seed(0)
+    model = build_model(method, camera=cam, guidance="waypoint", norm="layer", pretrained=False).eval()
+    unguided = build_model(method, camera=cam, norm="layer", pretrained=False).eval()
+    agent = LearnedAgent(model, cam, model.config.grid, optimize=False, bf16=False)
+    shadow = make_path_guide(None, "depth", cam, model.config.grid)
+
+    def predicted_voxels(obs):
+        with torch.inference_mode():
+            depth = model.predict_depth(agent.batch(obs))
+        return depth_to_voxels(depth, cam, model.config.grid, model.config.max_depth)[0].numpy().astype(np.uint8)
+
+    env = PointNavEnv("apartment_0", resolution=cam.resolution, max_steps=3)
+    try:
+        obs, info = _drive_beside(agent, shadow, env, 3, predicted_voxels)
+        with torch.inference_mode():
+            assert unguided.perceive(agent.batch(obs))[1] is None  # no guide, no voxels to compute
+    finally:
+        env.close()

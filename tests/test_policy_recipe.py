@@ -230,8 +230,9 @@ def test_ours_guides_every_method_with_voxels_to_map_and_no_other():
     from stereonav.configs.recipes import apply_recipe
 
     cpu = get_preset("cpu")
+    # the depth baselines map the voxels of their predicted depth; resnet has nothing to map
     for method, guided in (("gt-grid", True), ("sgbm", True), ("snn", True), ("resnet", False),
-                           ("mono-depth", False), ("stereo-depth", False)):
+                           ("mono-depth", True), ("stereo-depth", True)):
         options = apply_recipe(cpu, method, "ours").model.options
         assert (options.get("guidance") == "waypoint") is guided, method
         assert "guidance" not in apply_recipe(cpu, method, "paper").model.options

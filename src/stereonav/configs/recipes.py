@@ -36,7 +36,7 @@ class PolicyRecipe:
     """Model config fields for every method (``head``, ``norm``, ...)."""
     guide_model: dict = field(default_factory=dict)
     """Model config fields for the methods with voxels to map (``MethodSpec.guide``: ``gt-grid``,
-    ``sgbm``, ``snn``), e.g. ``guidance``."""
+    ``sgbm``, ``snn``, and the depth baselines, from their predicted depth), e.g. ``guidance``."""
     grid_train: dict = field(default_factory=dict)
     """TrainConfig fields for training on ground-truth grids alone, per preset name (the ``smoke``
     preset, sized for tests, keeps its own): the whole run of :func:`grid_methods`, and the

@@ -11,7 +11,7 @@ SPEC = register(MethodSpec(
     stages=(StageSpec("depth", ("depth_epochs",), (LEFT, DEPTH)),
             StageSpec("policy", ("policy_epochs",), (LEFT, GOAL, ACTION))),
     observes=(LEFT,),
-    bf16=True, pretrained=True, exportable=True,
+    bf16=True, pretrained=True, exportable=True, guide="depth",
     paper_label="DA",
     rows=(ReportRow("mono-depth", "DA", "#ff7f0e"),),
     runs=(RunSpec("mono-depth", "mono-depth", report_as="mono-depth"),),

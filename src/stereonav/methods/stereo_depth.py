@@ -11,7 +11,7 @@ SPEC = register(MethodSpec(
     stages=(StageSpec("depth", ("stereo_depth_epochs", "depth_epochs"), (LEFT, RIGHT, DEPTH)),
             StageSpec("policy", ("policy_epochs",), (LEFT, RIGHT, GOAL, ACTION))),
     observes=(LEFT, RIGHT),
-    bf16=True, pretrained=True, exportable=True,
+    bf16=True, pretrained=True, exportable=True, guide="depth",
     paper_label="MS",
     rows=(ReportRow("stereo-depth", "MS", "#9467bd"),),
     runs=(RunSpec("stereo-depth", "stereo-depth", report_as="stereo-depth"),),

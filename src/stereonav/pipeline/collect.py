@@ -510,6 +510,8 @@ def prepare_output(out: Path, config: CollectConfig, resume: bool) -> tuple[set[
         old = dict(meta.get("config", {}))
         for k, v in LEGACY_CONFIG.items():  # made before the field existed
             old.setdefault(k, v)
+        if "camera" in meta:  # before the config held the camera, the meta beside it did
+            old.setdefault("camera", meta["camera"])
         old_identity = {k: old.get(k) for k in config.identity()}
         if old_identity != config.identity():
             diff = {k: (old_identity[k], v) for k, v in config.identity().items() if old_identity[k] != v}

@@ -17,6 +17,7 @@ from stereonav.perception.monodepth.modeling import MonoDepthNet, log_depth_l1, 
 from stereonav.perception.msnet3d.configuration import MSNet3DConfig
 from stereonav.perception.msnet3d.modeling import MSNet3D, disparity_loss
 from stereonav.perception.resnet import ResNetEncoder
+from stereonav.perception.voxelize import depth_to_voxels
 from stereonav.policy.base import NavModel
 from stereonav.policy.depth.configuration import DepthBaselineConfig, MonoDepthConfig, StereoDepthConfig
 
@@ -56,6 +57,15 @@ class DepthBaselineModel(NavModel):
         else:
             depth = self.predict_depth(batch)
         return self.encoder(self.depth_image(depth))
+
+    def perceive(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """``(h_o, voxels)``; with waypoint guidance the voxels are the predicted depth's
+        (:func:`~stereonav.perception.voxelize.depth_to_voxels`), which the guide maps."""
+        depth = self.predict_depth(batch)  # (B, H, W)
+        h_o = self.encoder(self.depth_image(depth))
+        if self.config.guidance != "waypoint":
+            return h_o, None
+        return h_o, depth_to_voxels(depth, self.config.camera, self.config.grid, self.config.max_depth)
 
     def forward(self, batch: dict) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         if self.config.stage == "depth":
