@@ -186,10 +186,17 @@ def test_resume_accepts_a_dataset_made_before_the_new_fields(tmp_path):
     cfg = CollectConfig(scenes=(SCENE,), episodes_per_scene=1, resolution=CAM.resolution)
     prepare_output(tmp_path, cfg, resume=False)
     meta = json.loads((tmp_path / S.META_FILE).read_text())
-    for key in ("modality", "store_depth", "dart_noise", "expert_controller"):
-        meta["config"].pop(key)
+    for key in ("modality", "store_depth", "dart_noise", "expert_controller", "camera"):
+        meta["config"].pop(key, None)
     (tmp_path / S.META_FILE).write_text(json.dumps(meta))
     prepare_output(tmp_path, cfg, resume=True)  # the old dataset was stereo, noise-free: the same
+    meta["config"].pop("camera", None)  # a resume may write it back; the camera is still the meta's own
+    (tmp_path / S.META_FILE).write_text(json.dumps(meta))
+    from stereonav.geometry.camera import CameraSpec
+
+    with pytest.raises(DatasetError, match="camera"):
+        prepare_output(tmp_path, CollectConfig(scenes=(SCENE,), episodes_per_scene=1,
+                                               camera=CameraSpec(*CAM.resolution, hfov_deg=70.0)), resume=True)
     with pytest.raises(DatasetError, match="dart_noise"):
         prepare_output(tmp_path, CollectConfig(scenes=(SCENE,), episodes_per_scene=1, resolution=CAM.resolution,
                                                dart_noise=(0.1, 0.2)), resume=True)

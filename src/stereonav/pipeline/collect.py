@@ -139,8 +139,10 @@ class CollectConfig:
         return d
 
     def identity(self) -> dict:
-        """The fields that must match for ``--resume`` to extend a dataset (not the counts)."""
+        """The fields that must match for ``--resume`` to extend a dataset (not the counts); the
+        camera as resolved (None is the default camera at ``resolution``)."""
         d = self.to_dict()
+        d["camera"] = self.camera_spec().to_dict()
         d.pop("episodes_per_scene")
         d.pop("scenes")
         d.pop("agent")
@@ -510,8 +512,8 @@ def prepare_output(out: Path, config: CollectConfig, resume: bool) -> tuple[set[
         old = dict(meta.get("config", {}))
         for k, v in LEGACY_CONFIG.items():  # made before the field existed
             old.setdefault(k, v)
-        if "camera" in meta:  # before the config held the camera, the meta beside it did
-            old.setdefault("camera", meta["camera"])
+        if old.get("camera") is None:  # made by default or before the field: the meta's own camera
+            old["camera"] = meta.get("camera") or CameraSpec(*old.get("resolution", DEFAULT_RESOLUTION)).to_dict()
         old_identity = {k: old.get(k) for k in config.identity()}
         if old_identity != config.identity():
             diff = {k: (old_identity[k], v) for k, v in config.identity().items() if old_identity[k] != v}
