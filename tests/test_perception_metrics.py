@@ -90,3 +90,33 @@ def test_perception_command_scores_sgbm_on_a_dataset(tmp_path):
     assert c["tp"] + c["fp"] + c["fn"] + c["tn"] > 0
     assert (out / "topview.png").stat().st_size > 0
     assert main(["perception", "--data", str(tmp_path), "--source", "sgbm", "--out", str(out)]) == 2  # no dataset
+
+
+def test_perception_command_scores_a_depth_baseline_s_voxels(tmp_path):
+    """--source depth: a mono-depth checkpoint's predicted depth, binned; another method's checkpoint is refused."""
+    import torch
+
+    from stereonav.cli.main import main
+    from stereonav.geometry.camera import CameraSpec
+    from stereonav.policy.checkpoint import save_checkpoint
+    from stereonav.policy.factory import build_model
+    from synthetic_dataset import write_synthetic_dataset
+
+    cam = CameraSpec(64, 48)
+    data = write_synthetic_dataset(tmp_path / "data", episodes_per_scene=2, frames=2, camera=cam)
+    torch.manual_seed(0)
+    model = build_model("mono-depth", camera=cam, pretrained=False)
+    ckpt = save_checkpoint(tmp_path / "md.pt", model, model.config, "mono-depth")
+    out = tmp_path / "perc"
+    assert main(["perception", "--data", str(data), "--source", "depth", "--checkpoint", str(ckpt), "--split", "all",
+                 "--frame-stride", "1", "--figure-frames", "0", "--out", str(out), "--no-progress"]) == 0
+    res = json.loads((out / "perception.json").read_text())
+    assert set(res["levels"]) == {"8", "16", "32", "64"} and "mono-depth" in res["model"]
+    c = res["near"]["voxels"]
+    assert c["tp"] + c["fp"] + c["fn"] + c["tn"] > 0
+    grid_model = build_model("gt-grid", camera=cam, policy_grid=4)
+    other = save_checkpoint(tmp_path / "gt.pt", grid_model, grid_model.config, "gt-grid")
+    assert main(["perception", "--data", str(data), "--source", "depth", "--checkpoint", str(other),
+                 "--out", str(tmp_path / "x"), "--no-progress"]) == 2
+    assert main(["perception", "--data", str(data), "--source", "depth", "--out", str(tmp_path / "y")]) == 2
+    assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()

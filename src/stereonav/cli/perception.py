@@ -10,9 +10,11 @@ def configure(p: argparse.ArgumentParser) -> None:
     from stereonav.evaluation.perception import SOURCES
 
     p.add_argument("--data", type=Path, required=True, help="a stereo dataset directory (its split.json decides val)")
-    p.add_argument("--source", choices=SOURCES, default="snn", help="whose voxels: an snn checkpoint or OpenCV SGBM")
+    p.add_argument("--source", choices=SOURCES, default="snn", help="whose voxels: an snn checkpoint, OpenCV SGBM, or a depth baseline's checkpoint (its "
+                   "predicted depth binned into voxels, what its guide maps)")
     p.add_argument("--checkpoint", default=None,
-                   help="snn: the checkpoint (default: the shipped one, src/stereonav/assets/checkpoints/snn_cpu.pt)")
+                   help="snn: the checkpoint (default: the shipped one, src/stereonav/assets/checkpoints/snn_cpu.pt); "
+                   "depth: a mono-depth or stereo-depth checkpoint (required)")
     p.add_argument("--split", choices=("train", "val", "all"), default="val", help="which episodes")
     p.add_argument("--frame-stride", type=int, default=10, help="every K-th frame of each episode")
     p.add_argument("--max-range", type=float, default=2.0, help="metres: the 'near' region")

@@ -9,8 +9,10 @@ For every ``frame_stride``-th frame of the chosen split it sums, over frames:
   top, of obstacle columns there, and the false-obstacle / missed rates of the columns on the
   robot's next ``path_length`` metres of travel (:mod:`stereonav.perception.metrics`).
 
-Sources: an ``snn`` checkpoint (its heads), or ``sgbm`` (OpenCV SGBM's grid, no weights; its one
-64³ grid is max-pooled to the coarser levels). The result is ``perception.json`` and a top-view
+Sources: an ``snn`` checkpoint (its heads), ``sgbm`` (OpenCV SGBM's grid, no weights) or ``depth``
+(a ``mono-depth`` or ``stereo-depth`` checkpoint's predicted depth, binned as the ground truth is:
+the voxels its guide maps, :func:`stereonav.perception.voxelize.depth_to_voxels`); a source with one
+64³ grid is max-pooled to the coarser levels. The result is ``perception.json`` and a top-view
 figure ``topview.png`` (predicted vs ground-truth obstacle columns for a few frames).
 """
 
@@ -27,7 +29,9 @@ from stereonav.atomic import save_figure, write_json
 from stereonav.geometry.grid import GridSpec, pool_grid
 from stereonav.perception import metrics as M
 
-SOURCES = ("snn", "sgbm")
+SOURCES = ("snn", "sgbm", "depth")
+DEPTH_METHODS = ("mono-depth", "stereo-depth")
+"""The methods whose checkpoints the ``depth`` source reads."""
 
 
 def _load_predictor(source: str, checkpoint, camera, grid: GridSpec):
@@ -42,9 +46,11 @@ def _load_predictor(source: str, checkpoint, camera, grid: GridSpec):
 
         return predict_sgbm, "OpenCV SGBM"
     if checkpoint is None:
-        raise ValueError("--checkpoint is needed for an snn source")
-    from stereonav.policy.checkpoint import load_checkpoint
+        raise ValueError(f"--checkpoint is needed for an {source} source")
+    from stereonav.policy.checkpoint import load_checkpoint, read_checkpoint
 
+    if source == "depth":
+        return _depth_predictor(checkpoint, camera, grid, read_checkpoint(checkpoint)["method"])
     model, config, _ = load_checkpoint(checkpoint, expected_method="snn", expected_grid=grid)
     if (config.camera.width, config.camera.height) != (camera.width, camera.height):
         raise ValueError(f"{checkpoint} was built for {config.camera.width}x{config.camera.height} images, "
@@ -58,6 +64,32 @@ def _load_predictor(source: str, checkpoint, camera, grid: GridSpec):
         return {s: p.float().numpy() for s, p in preds.items()}
 
     return predict_snn, str(checkpoint)
+
+
+def _depth_predictor(checkpoint, camera, grid: GridSpec, method: str):
+    import torch
+
+    from stereonav.perception.voxelize import depth_to_voxels
+    from stereonav.policy.checkpoint import load_checkpoint
+
+    if method not in DEPTH_METHODS:
+        from stereonav.errors import CheckpointError
+
+        raise CheckpointError(f"{checkpoint} is a {method!r} checkpoint; the depth source reads "
+                              f"{' or '.join(DEPTH_METHODS)}")
+    model, config, _ = load_checkpoint(checkpoint, expected_method=method, expected_grid=grid)
+    if (config.camera.width, config.camera.height) != (camera.width, camera.height):
+        raise ValueError(f"{checkpoint} was built for {config.camera.width}x{config.camera.height} images, "
+                         f"the dataset holds {camera.width}x{camera.height}")
+    model.eval()
+
+    def predict_depth_voxels(left: np.ndarray, right: np.ndarray) -> dict[int, np.ndarray]:
+        batch = {K.LEFT: torch.from_numpy(left), K.RIGHT: torch.from_numpy(right)}
+        with torch.inference_mode():
+            depth = model.predict_depth(batch)  # (B, H, W)
+            return {grid.n: depth_to_voxels(depth, camera, grid, config.max_depth).numpy()}
+
+    return predict_depth_voxels, f"{checkpoint} ({method}: predicted depth → voxels)"
 
 
 def evaluate_perception(data, source: str = "snn", checkpoint=None, split: str = K.VAL, frame_stride: int = 10,
@@ -107,7 +139,7 @@ def evaluate_perception(data, source: str = "snn", checkpoint=None, split: str =
         finest = preds[max(preds)]
         if finest.shape[-1] != grid.n:
             raise ValueError(f"the source's finest grid is {finest.shape[-1]}³; the metrics need {grid.n}³")
-        levels = sorted(preds) if source == "snn" else [s for s in (8, 16, 32, 64) if s <= grid.n]
+        levels = sorted(preds) if len(preds) > 1 else [s for s in (8, 16, 32, 64) if s <= grid.n]
         for size in levels:
             p = preds[size] if size in preds else pool_grid(finest, size)
             g = pool_grid(gt, size).astype(np.float32)
