@@ -15,9 +15,8 @@ import json
 import numpy as np
 from scipy.ndimage import binary_dilation
 
-from stereonav import constants as K
 from stereonav.datasets.reader import DatasetReader
-from stereonav.evaluation.perception import _load_predictor
+from stereonav.evaluation.perception import _load_predictor, frame_batches, frame_jobs
 from stereonav.geometry.robot import RobotSpec, robot_top
 from stereonav.perception import metrics as M
 
@@ -51,18 +50,14 @@ def main() -> None:
     sgbm, _ = _load_predictor("sgbm", None, camera, grid)
     top = robot_top(camera, RobotSpec())
     near = M.column_ranges(grid) <= NEAR
-    jobs = [(e, t) for e in reader.episodes(args.split) for t in range(0, e.num_frames, args.frame_stride)]
+    jobs = frame_jobs(reader, args.split, args.frame_stride)
     scores: dict[str, M.Confusion] = {}
-    for start in range(0, len(jobs), 8):
-        chunk = jobs[start:start + 8]
-        frames = [reader.frame(e, t, keys=(K.LEFT, K.RIGHT, K.VOXELS)) for e, t in chunk]
-        left = np.stack([f[K.LEFT] for f in frames])  # (B, H, W, 3)
-        right = np.stack([f[K.RIGHT] for f in frames])
+    for _, left, right, gt in frame_batches(reader, jobs, 8):
         predicted = snn(left, right)
         finest = predicted[max(predicted)]  # (B, n, n, n) probabilities
         stereo = sgbm(left, right)[grid.n] > 0.5
-        for i, frame in enumerate(frames):
-            truth = M.obstacle_columns(np.asarray(frame[K.VOXELS], dtype=bool), grid, top)
+        for i in range(len(gt)):
+            truth = M.obstacle_columns(gt[i], grid, top)
             for name, voxels in combinations(finest[i], stereo[i]).items():
                 scores.setdefault(name, M.Confusion()).add(M.obstacle_columns(voxels, grid, top), truth, near)
     reader.close()

@@ -92,6 +92,25 @@ def _depth_predictor(checkpoint, camera, grid: GridSpec, method: str):
     return predict_depth_voxels, f"{checkpoint} ({method}: predicted depth → voxels)"
 
 
+def frame_jobs(reader, split: str, frame_stride: int) -> list:
+    """Every ``frame_stride``-th frame of the split's episodes: ``[(episode, t), ...]``."""
+    if frame_stride < 1:
+        raise ValueError(f"frame_stride must be ≥ 1, got {frame_stride}")
+    episodes = reader.episodes(split)
+    if not episodes:
+        raise ValueError(f"{reader.root} has no {split!r} episodes")
+    return [(e, t) for e in episodes for t in range(0, e.num_frames, frame_stride)]
+
+
+def frame_batches(reader, jobs: list, batch_size: int):
+    """Yield ``(chunk, left (B, H, W, 3) u8, right, gt (B, n, n, n) bool)`` over ``jobs`` in batches."""
+    for start in range(0, len(jobs), batch_size):
+        chunk = jobs[start:start + batch_size]
+        frames = [reader.frame(e, t, keys=(K.LEFT, K.RIGHT, K.VOXELS)) for e, t in chunk]
+        yield (chunk, np.stack([f[K.LEFT] for f in frames]), np.stack([f[K.RIGHT] for f in frames]),
+               np.stack([f[K.VOXELS] for f in frames]).astype(bool))
+
+
 def evaluate_perception(data, source: str = "snn", checkpoint=None, split: str = K.VAL, frame_stride: int = 10,
                         max_range: float = 2.0, path_length: float = 1.0, threshold: float = 0.5,
                         batch_size: int = 8, figure_frames: int = 4, progress: bool = True,
@@ -108,8 +127,6 @@ def evaluate_perception(data, source: str = "snn", checkpoint=None, split: str =
 
     if source not in SOURCES:
         raise ValueError(f"unknown perception source {source!r}; choose one of {', '.join(SOURCES)}")
-    if frame_stride < 1:
-        raise ValueError(f"frame_stride must be ≥ 1, got {frame_stride}")
     reader = DatasetReader(Path(data))
     if reader.modality != "stereo":
         raise ValueError(f"{data} is a {reader.modality!r} dataset: scoring a perception needs stereo images")
@@ -118,10 +135,7 @@ def evaluate_perception(data, source: str = "snn", checkpoint=None, split: str =
     top = robot_top(camera, robot)
     near = M.near_mask(grid, max_range, top)  # (n, n, n)
     near_cols = M.column_ranges(grid) <= max_range  # (n, n)
-    episodes = reader.episodes(split)
-    if not episodes:
-        raise ValueError(f"{data} has no {split!r} episodes")
-    jobs = [(e, t) for e in episodes for t in range(0, e.num_frames, frame_stride)]
+    jobs = frame_jobs(reader, split, frame_stride)
     soft: dict[int, list[float]] = {}  # size -> [Σ p·g, Σ (p + g − p·g)]
     hard: dict[int, M.Confusion] = {}
     near_vox, near_col, path_col = M.Confusion(), M.Confusion(), M.Confusion()
@@ -129,12 +143,8 @@ def evaluate_perception(data, source: str = "snn", checkpoint=None, split: str =
     figure: list = []
     pick = set(np.linspace(0, len(jobs) - 1, figure_frames).round().astype(int).tolist()) if figure_frames else set()
     bar = tqdm(total=len(jobs), desc=f"perception {source}", disable=not progress, unit="frame")
-    for start in range(0, len(jobs), batch_size):
-        chunk = jobs[start:start + batch_size]
-        frames = [reader.frame(e, t, keys=(K.LEFT, K.RIGHT, K.VOXELS)) for e, t in chunk]
-        left = np.stack([f[K.LEFT] for f in frames])  # (B, H, W, 3)
-        right = np.stack([f[K.RIGHT] for f in frames])
-        gt = np.stack([f[K.VOXELS] for f in frames]).astype(bool)  # (B, 64, 64, 64)
+    start = 0
+    for chunk, left, right, gt in frame_batches(reader, jobs, batch_size):  # gt: (B, 64, 64, 64) bool
         preds = predict(left, right)
         finest = preds[max(preds)]
         if finest.shape[-1] != grid.n:
@@ -163,6 +173,7 @@ def evaluate_perception(data, source: str = "snn", checkpoint=None, split: str =
                 figure.append({"left": left[i], "pred": pred_cols, "gt": gt_cols, "corridor": corridor,
                                "label": f"{episode.scene} #{episode.episode_id} t={t}"})
         bar.update(len(chunk))
+        start += len(chunk)
     bar.close()
     reader.close()
     results = {
