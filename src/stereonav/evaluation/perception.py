@@ -47,15 +47,15 @@ def _load_predictor(source: str, checkpoint, camera, grid: GridSpec):
         return predict_sgbm, "OpenCV SGBM"
     if checkpoint is None:
         raise ValueError(f"--checkpoint is needed for an {source} source")
-    from stereonav.policy.checkpoint import load_checkpoint, read_checkpoint
+    from stereonav.policy.checkpoint import read_checkpoint
 
-    if source == "depth":
-        return _depth_predictor(checkpoint, camera, grid, read_checkpoint(checkpoint)["method"])
-    model, config, _ = load_checkpoint(checkpoint, expected_method="snn", expected_grid=grid)
-    if (config.camera.width, config.camera.height) != (camera.width, camera.height):
-        raise ValueError(f"{checkpoint} was built for {config.camera.width}x{config.camera.height} images, "
-                         f"the dataset holds {camera.width}x{camera.height}")
-    model.eval()
+    method = read_checkpoint(checkpoint)["method"] if source == "depth" else "snn"
+    if source == "depth" and method not in DEPTH_METHODS:
+        from stereonav.errors import CheckpointError
+
+        raise CheckpointError(f"{checkpoint} is a {method!r} checkpoint; the depth source reads "
+                              f"{' or '.join(DEPTH_METHODS)}")
+    model, config = _load_model(checkpoint, method, camera, grid)
 
     def predict_snn(left: np.ndarray, right: np.ndarray) -> dict[int, np.ndarray]:
         batch = {K.LEFT: torch.from_numpy(left), K.RIGHT: torch.from_numpy(right)}
@@ -63,33 +63,28 @@ def _load_predictor(source: str, checkpoint, camera, grid: GridSpec):
             preds = model.predict_voxels(batch)
         return {s: p.float().numpy() for s, p in preds.items()}
 
-    return predict_snn, str(checkpoint)
-
-
-def _depth_predictor(checkpoint, camera, grid: GridSpec, method: str):
-    import torch
-
-    from stereonav.perception.voxelize import depth_to_voxels
-    from stereonav.policy.checkpoint import load_checkpoint
-
-    if method not in DEPTH_METHODS:
-        from stereonav.errors import CheckpointError
-
-        raise CheckpointError(f"{checkpoint} is a {method!r} checkpoint; the depth source reads "
-                              f"{' or '.join(DEPTH_METHODS)}")
-    model, config, _ = load_checkpoint(checkpoint, expected_method=method, expected_grid=grid)
-    if (config.camera.width, config.camera.height) != (camera.width, camera.height):
-        raise ValueError(f"{checkpoint} was built for {config.camera.width}x{config.camera.height} images, "
-                         f"the dataset holds {camera.width}x{camera.height}")
-    model.eval()
-
     def predict_depth_voxels(left: np.ndarray, right: np.ndarray) -> dict[int, np.ndarray]:
+        from stereonav.perception.voxelize import depth_to_voxels
+
         batch = {K.LEFT: torch.from_numpy(left), K.RIGHT: torch.from_numpy(right)}
         with torch.inference_mode():
             depth = model.predict_depth(batch)  # (B, H, W)
             return {grid.n: depth_to_voxels(depth, camera, grid, config.max_depth).numpy()}
 
-    return predict_depth_voxels, f"{checkpoint} ({method}: predicted depth → voxels)"
+    if source == "depth":
+        return predict_depth_voxels, f"{checkpoint} ({method}: predicted depth → voxels)"
+    return predict_snn, str(checkpoint)
+
+
+def _load_model(checkpoint, method: str, camera, grid: GridSpec):
+    """``(model in eval mode, config)`` of a ``method`` checkpoint built for this dataset's camera and grid."""
+    from stereonav.policy.checkpoint import load_checkpoint
+
+    model, config, _ = load_checkpoint(checkpoint, expected_method=method, expected_grid=grid)
+    if (config.camera.width, config.camera.height) != (camera.width, camera.height):
+        raise ValueError(f"{checkpoint} was built for {config.camera.width}x{config.camera.height} images, "
+                         f"the dataset holds {camera.width}x{camera.height}")
+    return model.eval(), config
 
 
 def frame_jobs(reader, split: str, frame_stride: int) -> list:
