@@ -350,7 +350,7 @@ PERCEPTION_DEFAULTS: dict[str, dict] = {
     "depth": {"max_range": 3.0, "miss_weight": 0.5},
 }
 """PlannerConfig overrides per perception source (chosen on validation episodes, docs/policy.md;
-``depth``, the voxels of a depth baseline's predicted depth, takes SGBM's, chosen without a search).
+``depth``, the voxels of a depth baseline's predicted depth, takes SGBM's: no other screened did better).
 Exact voxels are kept for good; estimated ones only within 3 m, and a cell seen free in more
 than twice as many frames as occupied is cleared, so that stereo noise does not wall the robot in."""
 
