@@ -30,8 +30,6 @@ from stereonav.geometry.grid import GridSpec, pool_grid
 from stereonav.perception import metrics as M
 
 SOURCES = ("snn", "sgbm", "depth")
-DEPTH_METHODS = ("mono-depth", "stereo-depth")
-"""The methods whose checkpoints the ``depth`` source reads."""
 
 
 def _load_predictor(source: str, checkpoint, camera, grid: GridSpec):
@@ -47,15 +45,17 @@ def _load_predictor(source: str, checkpoint, camera, grid: GridSpec):
         return predict_sgbm, "OpenCV SGBM"
     if checkpoint is None:
         raise ValueError(f"--checkpoint is needed for an {source} source")
-    from stereonav.policy.checkpoint import read_checkpoint
+    model, config = _load_model(checkpoint, "snn" if source == "snn" else None, camera, grid)
+    method = type(config).method
+    if source == "depth":
+        from stereonav.methods import method_names
 
-    method = read_checkpoint(checkpoint)["method"] if source == "depth" else "snn"
-    if source == "depth" and method not in DEPTH_METHODS:
-        from stereonav.errors import CheckpointError
+        depth_methods = method_names(lambda m: m.guide == "depth")  # those whose guide maps predicted depth
+        if method not in depth_methods:
+            from stereonav.errors import CheckpointError
 
-        raise CheckpointError(f"{checkpoint} is a {method!r} checkpoint; the depth source reads "
-                              f"{' or '.join(DEPTH_METHODS)}")
-    model, config = _load_model(checkpoint, method, camera, grid)
+            raise CheckpointError(f"{checkpoint} is a {method!r} checkpoint; the depth source reads "
+                                  f"{' or '.join(depth_methods)}")
 
     def predict_snn(left: np.ndarray, right: np.ndarray) -> dict[int, np.ndarray]:
         batch = {K.LEFT: torch.from_numpy(left), K.RIGHT: torch.from_numpy(right)}
@@ -76,8 +76,9 @@ def _load_predictor(source: str, checkpoint, camera, grid: GridSpec):
     return predict_snn, str(checkpoint)
 
 
-def _load_model(checkpoint, method: str, camera, grid: GridSpec):
-    """``(model in eval mode, config)`` of a ``method`` checkpoint built for this dataset's camera and grid."""
+def _load_model(checkpoint, method: str | None, camera, grid: GridSpec):
+    """``(model in eval mode, config)`` of a checkpoint (of ``method``, if given) built for this
+    dataset's camera and grid."""
     from stereonav.policy.checkpoint import load_checkpoint
 
     model, config, _ = load_checkpoint(checkpoint, expected_method=method, expected_grid=grid)
