@@ -18,7 +18,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "eval": ("eval", "evaluate a method on the fixed episodes of some scenes"),
     "reproduce": ("reproduce", "collect → train every method → eval → report"),
     "bench": ("bench", "run the performance benchmarks"),
-    "perception": ("perception", "score a perception's voxels (snn checkpoint or SGBM) against a dataset's ground truth"),
+    "perception": ("perception", "score a perception's voxels (an snn checkpoint, SGBM, or a depth baseline's depth) against a dataset's ground truth"),
     "export": ("export", "export a trained agent's network to ONNX (checked against PyTorch on rendered frames)"),
     "report": ("report", "the tables and figures of a directory of evaluations (episodes.jsonl files)"),
     "middlebury": ("middlebury", "SGBM on the real Middlebury Motorcycle pair: disparity errors and voxel IoU"),
