@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stereonav.errors import UnknownSceneError
+from stereonav.errors import StereoNavError, UnknownSceneError
 from stereonav.sim import assets, scenes
 from stereonav.sim.raster import Footprint, free_components, inflate, rasterize
 
@@ -108,3 +108,73 @@ def test_rasterize_hand_cases():
     g = rasterize([cyl], bounds, 0.05)[0]
     assert g[15, 5] and not g[15, 10]
     assert np.array_equal(inflate(np.zeros((3, 3), bool), 0.5, 0.1), np.zeros((3, 3), bool))
+
+
+# -- randomised-appearance training scenes -------------------------------------------------------
+def _novel_assets() -> tuple[set[str], set[str]]:
+    tex = {t for role in assets.TEXTURES["novel"].values() for t in role} | set(assets.portraits("novel"))
+    return tex, set(assets.MESH_SPLIT["novel"])
+
+
+def test_randomised_scenes_never_use_a_novel_texture_or_mesh():
+    novel_tex, novel_mesh = _novel_assets()
+    procedural = 0
+    for k in range(8):
+        s = scenes.get_scene(f"proc_dr_{k}")
+        assert s.split == scenes.EXTRA_SPLIT and s.style == "apartment"
+        used = {t for t in s.textures_used if not t.startswith("mesh:")}
+        assert not used & novel_tex, s.name
+        assert not set(s.meshes_used) & novel_mesh, s.name
+        procedural += sum(t.startswith(assets.BUILTIN_PREFIX) for t in used)
+    assert procedural > 0  # the random pool's own textures are drawn
+    assert not set(assets.SPARE_TEXTURES) & novel_tex
+    assert not set(assets.SPARE_TEXTURES) & {t for role in assets.TEXTURES["seen"].values() for t in role}
+
+
+def test_randomised_scenes_are_deterministic_named_and_leave_other_pools_alone():
+    from stereonav.errors import StereoNavError
+    from stereonav.pipeline.collect import resolve_scenes
+
+    a = scenes.get_scene("proc_dr_3")
+    assert a == scenes._generate.__wrapped__("proc_dr_3", scenes.EXTRA_SPLIT, "apartment", scenes.DR_SEED_BASE + 3,
+                                             assets.RANDOM_POOL)
+    assert a != scenes.get_scene("proc_dr_4")
+    assert resolve_scenes(["dr:2", "extra:1"]) == ["proc_dr_0", "proc_dr_1", "proc_apartment_0"]
+    with pytest.raises(StereoNavError, match="dr:N"):
+        resolve_scenes(["dr:x"])
+    for bad in ("proc_dr_01", "proc_dr_10000", "procedural:office:3:fancy"):
+        with pytest.raises(UnknownSceneError):
+            scenes.get_scene(bad)
+    s = scenes.get_scene("procedural:office:9110:random")
+    assert s.style == "office" and any(t.startswith(assets.BUILTIN_PREFIX) for t in s.textures_used)
+    # a seen-pool scene draws no procedural texture and keeps every photo material's plain tint
+    seen = scenes.get_scene("apartment_0")
+    assert not any(t.startswith(assets.BUILTIN_PREFIX) for t in seen.textures_used)
+
+
+def test_procedural_texture_names_round_trip_and_bad_ones_are_refused():
+    tex = assets.BuiltinTexture("checker", (0.1, 0.2, 0.3), (0.9, 0.8, 0.7), "random", 0.25)
+    assert tex.name() == "builtin:checker:0.10,0.20,0.30:0.90,0.80,0.70:random:0.250"
+    assert assets.parse_builtin_texture(tex.name()) == tex
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        name = assets.random_builtin_texture(rng)
+        assert assets.parse_builtin_texture(name).name() == name
+    for bad in ("builtin:stripes:0,0,0:1,1,1:none:0", "builtin:flat:0,0:1,1,1:none:0", "builtin:flat:0,0,0:1,1,1:none:2",
+                "builtin:flat", "wood_1"):
+        with pytest.raises(StereoNavError, match="malformed procedural texture"):
+            assets.parse_builtin_texture(bad)
+
+
+def test_a_randomised_scene_compiles_with_its_procedural_textures():
+    import mujoco
+
+    from stereonav.sim.builder import compile_scene
+
+    s = scenes.get_scene("proc_dr_0")
+    built = compile_scene(s)
+    photo_or_mesh = {t for t in s.textures_used if not t.startswith(("builtin:", "portraits/"))}
+    n_builtin = len({m.texture for m in s.materials if m.texture and m.texture.startswith(assets.BUILTIN_PREFIX)})
+    assert n_builtin > 0
+    builtin = [i for i in range(built.model.ntex) if mujoco.mj_id2name(built.model, mujoco.mjtObj.mjOBJ_TEXTURE, i).count("_") == 0]
+    assert len(builtin) >= n_builtin and photo_or_mesh

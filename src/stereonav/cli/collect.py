@@ -13,7 +13,8 @@ def configure(p: argparse.ArgumentParser) -> None:
     add_preset_option(p, "the size, camera, episodes per scene and step limit of the collection")
     add_set_option(p)
     p.add_argument("--scenes", nargs="+", default=["seen"],
-                   help="'seen', 'extra:N' (N extra seen-style training scenes proc_apartment_0..N-1) or "
+                   help="'seen', 'extra:N' (N extra seen-style training scenes proc_apartment_0..N-1), "
+                        "'dr:N' (N such scenes with randomised textures and tints, proc_dr_0..N-1) or "
                         "scene names (novel scenes are refused)")
     p.add_argument("--episodes-per-scene", type=int, default=None, metavar="N",
                    help="episodes 0..N-1 of every scene (default: the preset's)")

@@ -466,20 +466,24 @@ def _run_task(scene: str, index: int) -> dict:
 
 # -- the parent ------------------------------------------------------------------------------------
 def resolve_scenes(names: list[str], allow_novel: bool = False) -> list[str]:
-    """``seen`` / ``extra:N`` / explicit names → scene names; novel scenes are refused (they are for testing only).
+    """``seen`` / ``extra:N`` / ``dr:N`` / explicit names → scene names; novel scenes are refused (they are for testing only).
 
     ``extra:N`` is the N extra training scenes ``proc_apartment_0..N-1`` (split ``train-extra``:
     seen-style, layouts of their own; the "scene diversity" lever, beyond the paper's 5 scenes).
+    ``dr:N`` is ``proc_dr_0..N-1``, the same kind of scenes with randomised appearance
+    (the "appearance diversity" lever; docs/training.md).
     """
-    from stereonav.sim.scenes import extra_scene_names, get_scene, scenes_for_split
+    from stereonav.sim.scenes import dr_scene_names, extra_scene_names, get_scene, scenes_for_split
 
+    families = {"extra": extra_scene_names, "dr": dr_scene_names}
     out: list[str] = []
     for name in names:
-        if name.startswith("extra:"):
+        family, sep, count = name.partition(":")
+        if sep and family in families:
             try:
-                extra = extra_scene_names(int(name.partition(":")[2]))
+                extra = families[family](int(count))
             except ValueError as exc:
-                raise StereoNavError(f"--scenes {name}: expected extra:N with N a count of extra scenes ({exc})") from None
+                raise StereoNavError(f"--scenes {name}: expected {family}:N with N a count of scenes ({exc})") from None
             out.extend(s for s in extra if s not in out)  # valid by construction: not generated here
             continue
         for scene in scenes_for_split(name) if name in ("seen", "novel", "all") else [name]:

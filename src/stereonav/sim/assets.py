@@ -59,6 +59,68 @@ TEXTURES: dict[str, dict[str, tuple[str, ...]]] = {
 }
 
 
+RANDOM_POOL = "random"
+"""The domain-randomised asset pool of training scenes (``proc_dr_K``, ``procedural:STYLE:SEED:random``):
+the seen photo textures and :data:`SPARE_TEXTURES` under random tints, plus MuJoCo's procedural
+textures (:func:`random_builtin_texture`), and the seen meshes; never a novel texture or mesh."""
+
+SPARE_TEXTURES: tuple[str, ...] = (
+    "asphalt_1", "grass_1", "grass_2", "lava_1", "lava_2", "slime_1", "water_1", "water_2", "water_3",
+    "airduct_grate_1", "door_doom_1", "door_doom_2", "door_garage_red", "door_garage_white",
+)
+"""miniworld photo textures in neither the seen nor the novel pool (only randomised scenes use
+them). The spare ones that are not square (a fence, three steel doors) are left out: MuJoCo maps
+a file onto a cube only when it is."""
+
+BUILTIN_PREFIX = "builtin:"
+BUILTIN_KINDS = ("checker", "gradient", "flat")
+BUILTIN_MARKS = ("none", "edge", "cross", "random")
+
+
+@dataclass(frozen=True)
+class BuiltinTexture:
+    """A MuJoCo procedural texture (``<texture builtin=...>``), named in a scene as
+    ``builtin:KIND:R,G,B:R,G,B:MARK:RANDOM`` (colours in 0..1; :func:`parse_builtin_texture`)."""
+
+    kind: str
+    rgb1: tuple[float, float, float]
+    rgb2: tuple[float, float, float]
+    mark: str = "none"
+    random: float = 0.0
+    """Fraction of pixels set to the mark colour (``mark="random"``): speckle for stereo to match."""
+
+    def name(self) -> str:
+        c = lambda rgb: ",".join(f"{v:.2f}" for v in rgb)  # noqa: E731
+        return f"{BUILTIN_PREFIX}{self.kind}:{c(self.rgb1)}:{c(self.rgb2)}:{self.mark}:{self.random:.3f}"
+
+
+def parse_builtin_texture(name: str) -> BuiltinTexture:
+    """The inverse of :meth:`BuiltinTexture.name`; a malformed name raises :class:`StereoNavError`."""
+    parts = name[len(BUILTIN_PREFIX):].split(":") if name.startswith(BUILTIN_PREFIX) else []
+    try:
+        kind, rgb1, rgb2, mark, random = parts
+        colours = [tuple(float(v) for v in rgb.split(",")) for rgb in (rgb1, rgb2)]
+        frac = float(random)
+    except ValueError:
+        raise StereoNavError(f"malformed procedural texture {name!r} (expected builtin:KIND:R,G,B:R,G,B:MARK:RANDOM)") from None
+    if kind not in BUILTIN_KINDS or mark not in BUILTIN_MARKS or any(len(c) != 3 for c in colours) or not 0.0 <= frac <= 1.0:
+        raise StereoNavError(f"malformed procedural texture {name!r}: kind in {BUILTIN_KINDS}, mark in {BUILTIN_MARKS}, "
+                             "three colour values each, random in 0..1")
+    return BuiltinTexture(kind, colours[0], colours[1], mark, frac)  # type: ignore[arg-type]
+
+
+def random_builtin_texture(rng: np.random.Generator) -> str:
+    """A random procedural texture's name: checkers, gradients and flat colours, half of them
+    speckled. Flat unspeckled ones are the textureless surfaces stereo matching cannot lock on."""
+    kind = BUILTIN_KINDS[int(rng.integers(len(BUILTIN_KINDS)))]
+    rgb1 = tuple(float(v) for v in rng.uniform(0.05, 1.0, 3))
+    rgb2 = tuple(float(v) for v in rng.uniform(0.05, 1.0, 3))
+    speckle = bool(rng.random() < 0.5)
+    tex = BuiltinTexture(kind, rgb1, rgb2, "random" if speckle else "none",  # type: ignore[arg-type]
+                         float(rng.uniform(0.02, 0.3)) if speckle else 0.0)
+    return tex.name()
+
+
 @dataclass(frozen=True)
 class MeshAsset:
     """A miniworld mesh and the real-world height it is scaled to (the OBJ files mix units)."""
@@ -95,10 +157,11 @@ MESH_SPLIT: dict[str, tuple[str, ...]] = {
 
 
 def portraits(split: str) -> tuple[str, ...]:
-    """Painting textures (``textures/portraits``): even-indexed ones for seen scenes, odd for novel."""
+    """Painting textures (``textures/portraits``): even-indexed ones for seen (and randomised) scenes,
+    odd for novel."""
     files = sorted((miniworld_dir() / "textures" / "portraits").glob("*.png"))
     names = tuple(f"portraits/{f.stem}" for f in files)
-    return names[0::2] if split == "seen" else names[1::2]
+    return names[0::2] if split in ("seen", RANDOM_POOL) else names[1::2]
 
 
 @functools.cache

@@ -167,6 +167,14 @@ def _add_lights(spec: mujoco.MjSpec, scene: SceneSpec) -> None:
         light.attenuation = [0.7, 0.1, 0.03]
 
 
+BUILTIN_TEXTURE_SIZE = 128
+"""Pixels a side of a procedural texture (one cube face): the speckle's grain."""
+_BUILTINS = {"checker": mujoco.mjtBuiltin.mjBUILTIN_CHECKER, "gradient": mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+             "flat": mujoco.mjtBuiltin.mjBUILTIN_FLAT}
+_MARKS = {"none": mujoco.mjtMark.mjMARK_NONE, "edge": mujoco.mjtMark.mjMARK_EDGE, "cross": mujoco.mjtMark.mjMARK_CROSS,
+          "random": mujoco.mjtMark.mjMARK_RANDOM}
+
+
 def _add_materials(spec: mujoco.MjSpec, scene: SceneSpec) -> None:
     textures: dict[tuple[str, bool], str] = {}
     for mat in scene.materials:
@@ -181,12 +189,20 @@ def _add_materials(spec: mujoco.MjSpec, scene: SceneSpec) -> None:
             continue
         key = (mat.texture, mat.cube)
         if key not in textures:
-            if mat.texture.startswith("mesh:"):
-                path = assets.miniworld_dir() / "meshes" / f"{mat.texture[5:]}.png"
+            kind = mujoco.mjtTexture.mjTEXTURE_CUBE if mat.cube else mujoco.mjtTexture.mjTEXTURE_2D
+            name = f"tex{len(textures)}"
+            if mat.texture.startswith(assets.BUILTIN_PREFIX):
+                tex = assets.parse_builtin_texture(mat.texture)
+                spec.add_texture(name=name, type=kind, builtin=_BUILTINS[tex.kind], rgb1=list(tex.rgb1), rgb2=list(tex.rgb2),
+                                 mark=_MARKS[tex.mark], markrgb=[1.0 - c for c in tex.rgb1], random=tex.random,
+                                 width=BUILTIN_TEXTURE_SIZE, height=BUILTIN_TEXTURE_SIZE)
             else:
-                path = assets.texture_path(mat.texture)
-            name = f"tex{len(textures)}_{mat.texture.replace('/', '_').replace(':', '_')}"
-            spec.add_texture(name=name, type=mujoco.mjtTexture.mjTEXTURE_CUBE if mat.cube else mujoco.mjtTexture.mjTEXTURE_2D, file=str(path))
+                if mat.texture.startswith("mesh:"):
+                    path = assets.miniworld_dir() / "meshes" / f"{mat.texture[5:]}.png"
+                else:
+                    path = assets.texture_path(mat.texture)
+                name = f"{name}_{mat.texture.replace('/', '_').replace(':', '_')}"
+                spec.add_texture(name=name, type=kind, file=str(path))
             textures[key] = name
         m.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = textures[key]
 

@@ -65,12 +65,29 @@ EXTRA_SEED_BASE = 10_000
 scene's seed (1000–2201), so no extra scene repeats a seen or a novel layout."""
 EXTRA_MAX = 10_000
 
+DR_PREFIX = "proc_dr_"
+DR_SEED_BASE = 20_000
+"""``proc_dr_K`` (K < :data:`EXTRA_MAX`): an extra training scene of the seen style with a layout of
+its own (seed 20 000 + K, far from every other scene's) and randomised appearance
+(:data:`assets.RANDOM_POOL`: random tints, spare and procedural textures; the "appearance
+diversity" lever, docs/training.md). Split ``train-extra``, like ``proc_apartment_K``."""
+
+POOLS: tuple[str, ...] = SPLITS + (assets.RANDOM_POOL,)
+"""Asset pools of ``procedural:STYLE:SEED:POOL``."""
+
 
 def extra_scene_names(n: int) -> list[str]:
     """The first ``n`` extra training scenes: ``proc_apartment_0`` … ``proc_apartment_{n-1}``."""
     if not 0 <= n <= EXTRA_MAX:
         raise ValueError(f"the number of extra scenes must be in 0..{EXTRA_MAX}, got {n}")
     return [f"proc_{EXTRA_STYLE}_{k}" for k in range(n)]
+
+
+def dr_scene_names(n: int) -> list[str]:
+    """The first ``n`` randomised-appearance training scenes: ``proc_dr_0`` … ``proc_dr_{n-1}``."""
+    if not 0 <= n <= EXTRA_MAX:
+        raise ValueError(f"the number of randomised scenes must be in 0..{EXTRA_MAX}, got {n}")
+    return [f"{DR_PREFIX}{k}" for k in range(n)]
 
 CEILING_HEIGHT = 2.6
 EXTERIOR_WALL = 0.15  # thickness, metres
@@ -254,8 +271,8 @@ def _unknown(message: str) -> UnknownSceneError:
 
 
 def get_scene(name: str) -> SceneSpec:
-    """A named scene, or ``procedural:STYLE:SEED[:POOL]`` (POOL = seen|novel|all textures and
-    meshes, default all). Raises :class:`UnknownSceneError` listing the valid names."""
+    """A named scene, ``proc_apartment_K``, ``proc_dr_K``, or ``procedural:STYLE:SEED[:POOL]``
+    (POOL = seen|novel|all textures and meshes, default all, or random: :data:`assets.RANDOM_POOL`). Raises :class:`UnknownSceneError` listing the valid names."""
     if not isinstance(name, str):
         raise _unknown(f"scene must be a name string, got {type(name).__name__}")
     if name in _NAMED:
@@ -267,6 +284,12 @@ def get_scene(name: str) -> SceneSpec:
         if k >= EXTRA_MAX or name != f"proc_{EXTRA_STYLE}_{k}":  # one name per scene: no leading zeros
             raise _unknown(f"extra scene {name!r}: expected proc_{EXTRA_STYLE}_K with K in 0..{EXTRA_MAX - 1}")
         return _generate(name, EXTRA_SPLIT, EXTRA_STYLE, EXTRA_SEED_BASE + k, "seen")
+    dr = re.fullmatch(rf"{DR_PREFIX}(\d+)", name)
+    if dr is not None:
+        k = int(dr.group(1))
+        if k >= EXTRA_MAX or name != f"{DR_PREFIX}{k}":
+            raise _unknown(f"randomised scene {name!r}: expected {DR_PREFIX}K with K in 0..{EXTRA_MAX - 1}")
+        return _generate(name, EXTRA_SPLIT, EXTRA_STYLE, DR_SEED_BASE + k, assets.RANDOM_POOL)
     if name.startswith("procedural:"):
         parts = name.split(":")
         if len(parts) not in (3, 4):
@@ -279,8 +302,8 @@ def get_scene(name: str) -> SceneSpec:
         except ValueError:
             raise _unknown(f"procedural scene seed must be an integer, got {parts[2]!r} in {name!r}") from None
         pool = parts[3] if len(parts) == 4 else "all"
-        if pool not in SPLITS:
-            raise _unknown(f"unknown asset pool {pool!r} in {name!r} (expected seen, novel or all)")
+        if pool not in POOLS:
+            raise _unknown(f"unknown asset pool {pool!r} in {name!r} (expected one of {', '.join(POOLS)})")
         return _generate(name, "procedural", style, seed, pool)
     raise _unknown(f"unknown scene {name!r}")
 
@@ -297,12 +320,18 @@ def _generate(name: str, split: str, style: str, seed: int, pool: str) -> SceneS
 
 
 def _pool(pool: str, role: str) -> tuple[str, ...]:
+    """The photo textures of ``role`` in ``pool`` (the random pool adds procedural ones per scene:
+    :meth:`_Generator.textures_for`)."""
+    if pool == assets.RANDOM_POOL:
+        return assets.TEXTURES["seen"][role] + (assets.SPARE_TEXTURES if role != "ceiling" else ())
     if pool == "all":
         return assets.TEXTURES["seen"][role] + tuple(t for t in assets.TEXTURES["novel"][role] if t not in assets.TEXTURES["seen"][role])
     return assets.TEXTURES[pool][role]
 
 
 def _mesh_pool(pool: str) -> tuple[str, ...]:
+    if pool == assets.RANDOM_POOL:
+        return assets.MESH_SPLIT["seen"]
     if pool == "all":
         return assets.MESH_SPLIT["seen"] + assets.MESH_SPLIT["novel"]
     return assets.MESH_SPLIT[pool]
@@ -328,6 +357,10 @@ class _Generator:
         self.lights: list[tuple[float, float, float]] = []
         self.textures_used: set[str] = set()
         self.meshes_used: set[str] = set()
+        self.randomised = pool == assets.RANDOM_POOL
+        # drawn only for the random pool, so every other pool's scenes keep their layouts
+        self._procedural = {role: tuple(assets.random_builtin_texture(rng) for _ in range(6))
+                            for role in assets.TEXTURES["seen"]} if self.randomised else {}
 
     # -- helpers ------------------------------------------------------------------------------
     def choice(self, seq):
@@ -338,13 +371,29 @@ class _Generator:
 
     def material(self, name: str, texture: str | None = None, **kw) -> str:
         if name not in self.materials:
+            if self.randomised and texture is not None and not texture.startswith("mesh:"):
+                kw["rgba"] = self._random_tint(kw.get("rgba", (1.0, 1.0, 1.0, 1.0)))
+                if not kw.get("texuniform"):
+                    repeat = self.uniform(0.5, 3.0)
+                    kw["texrepeat"] = (repeat, repeat)
             self.materials[name] = Material(name, texture, **kw)
             if texture:
                 self.textures_used.add(texture)
         return name
 
+    def textures_for(self, role: str) -> tuple[str, ...]:
+        """The textures this scene draws ``role`` from: its pool's photos, and in the random pool
+        the scene's own procedural ones."""
+        return _pool(self.pool, role) + self._procedural.get(role, ())
+
     def texture(self, role: str) -> str:
-        return self.choice(_pool(self.pool, role))
+        return self.choice(self.textures_for(role))
+
+    def _random_tint(self, rgba: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
+        """A random colour cast and brightness on top of ``rgba`` (the random pool only)."""
+        gain = self.uniform(0.6, 1.0)
+        r, g, b = (_r(min(1.0, c * gain * self.uniform(0.75, 1.0))) for c in rgba[:3])
+        return (r, g, b, rgba[3])
 
     # -- layout -------------------------------------------------------------------------------
     def build(self, name: str, split: str, seed: int) -> SceneSpec:
@@ -373,7 +422,7 @@ class _Generator:
             labels = self._room_labels(rects)
             self._place_doors()
 
-        floors = _pool(self.pool, "floor")
+        floors = self.textures_for("floor")
         for rect, label in zip(rects, labels):
             tex = self.choice(floors)
             mat = self.material(f"floor_{tex}", tex, cube=False, texrepeat=(0.5, 0.5), texuniform=True, specular=0.3)
@@ -691,14 +740,18 @@ class _Generator:
 
     # -- materials for furniture ----------------------------------------------------------------
     def wood(self) -> str:
+        if self.randomised:
+            return self.furniture_tex()
         tex = self.choice(tuple(t for t in _pool(self.pool, "furniture") if t.startswith("wood")) or ("wood_1",))
         return self.material(f"wood_{tex}", tex, cube=True, texrepeat=(1.0, 1.0))
 
     def furniture_tex(self) -> str:
-        tex = self.choice(_pool(self.pool, "furniture"))
+        tex = self.choice(self.textures_for("furniture"))
         return self.material(f"furn_{tex}", tex, cube=True, texrepeat=(1.0, 1.0))
 
     def cardboard(self) -> str:
+        if self.randomised:
+            return self.furniture_tex()
         options = tuple(t for t in _pool(self.pool, "furniture") if t.startswith("cardboard")) or ("cardboard_1",)
         tex = self.choice(options)
         return self.material(f"box_{tex}", tex, cube=True, texrepeat=(1.0, 1.0))
