@@ -132,7 +132,6 @@ def test_randomised_scenes_never_use_a_novel_texture_or_mesh():
 
 
 def test_randomised_scenes_are_deterministic_named_and_leave_other_pools_alone():
-    from stereonav.errors import StereoNavError
     from stereonav.pipeline.collect import resolve_scenes
 
     a = scenes.get_scene("proc_dr_3")
@@ -147,7 +146,7 @@ def test_randomised_scenes_are_deterministic_named_and_leave_other_pools_alone()
             scenes.get_scene(bad)
     s = scenes.get_scene("procedural:office:9110:random")
     assert s.style == "office" and any(t.startswith(assets.BUILTIN_PREFIX) for t in s.textures_used)
-    # a seen-pool scene draws no procedural texture and keeps every photo material's plain tint
+    # a seen-pool scene draws no procedural texture
     seen = scenes.get_scene("apartment_0")
     assert not any(t.startswith(assets.BUILTIN_PREFIX) for t in seen.textures_used)
 

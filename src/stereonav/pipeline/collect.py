@@ -473,15 +473,14 @@ def resolve_scenes(names: list[str], allow_novel: bool = False) -> list[str]:
     ``dr:N`` is ``proc_dr_0..N-1``, the same kind of scenes with randomised appearance
     (the "appearance diversity" lever; docs/training.md).
     """
-    from stereonav.sim.scenes import dr_scene_names, extra_scene_names, get_scene, scenes_for_split
+    from stereonav.sim.scenes import EXTRA_FAMILIES, extra_scene_names, get_scene, scenes_for_split
 
-    families = {"extra": extra_scene_names, "dr": dr_scene_names}
     out: list[str] = []
     for name in names:
         family, sep, count = name.partition(":")
-        if sep and family in families:
+        if sep and family in EXTRA_FAMILIES:
             try:
-                extra = families[family](int(count))
+                extra = extra_scene_names(int(count), family)
             except ValueError as exc:
                 raise StereoNavError(f"--scenes {name}: expected {family}:N with N a count of scenes ({exc})") from None
             out.extend(s for s in extra if s not in out)  # valid by construction: not generated here

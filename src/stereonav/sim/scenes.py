@@ -1,5 +1,5 @@
 """The 13 named procedural indoor scenes (5 seen, 8 novel), the extra training scenes
-``proc_apartment_K`` (split ``train-extra``) and ``procedural:STYLE:SEED``.
+``proc_apartment_K`` and ``proc_dr_K`` (split ``train-extra``) and ``procedural:STYLE:SEED``.
 
 A scene is plain data (:class:`SceneSpec`): the floor rectangle, the walls and their doorways,
 the rooms, the furniture as boxes, cylinders and miniworld meshes, the materials and the lights.
@@ -57,37 +57,49 @@ _NAMED: dict[str, tuple[str, str, int]] = {
 SCENE_NAMES: dict[str, str] = {name: split for name, (split, _, _) in _NAMED.items()}
 
 EXTRA_SPLIT = "train-extra"
-"""Split of the extra training scenes ``proc_apartment_K``: the seen scenes' style and texture and
-mesh pools, layouts of their own (the "scene diversity" lever; the paper's protocol is the 5 seen)."""
+"""Split of the extra training scenes (:data:`EXTRA_FAMILIES`): the seen scenes' style, layouts of
+their own (the paper's protocol is the 5 seen)."""
 EXTRA_STYLE = "apartment"  # the seen scenes' only style
 EXTRA_SEED_BASE = 10_000
 """``proc_apartment_K`` is generated from seed 10 000 + K (K < 10 000): far from every named
 scene's seed (1000–2201), so no extra scene repeats a seen or a novel layout."""
 EXTRA_MAX = 10_000
 
-DR_PREFIX = "proc_dr_"
 DR_SEED_BASE = 20_000
-"""``proc_dr_K`` (K < :data:`EXTRA_MAX`): an extra training scene of the seen style with a layout of
-its own (seed 20 000 + K, far from every other scene's) and randomised appearance
-(:data:`assets.RANDOM_POOL`: random tints, spare and procedural textures; the "appearance
-diversity" lever, docs/training.md). Split ``train-extra``, like ``proc_apartment_K``."""
+"""``proc_dr_K`` is generated from seed 20 000 + K: far from every other scene's seed."""
+
+
+@dataclass(frozen=True)
+class ExtraFamily:
+    """A family of extra training scenes ``{prefix}K`` (K < :data:`EXTRA_MAX`): the seen style,
+    split :data:`EXTRA_SPLIT`, seed ``seed_base + K``, assets from ``pool``."""
+
+    prefix: str
+    seed_base: int
+    pool: str
+    what: str
+    """How errors name the family's scenes."""
+
+
+EXTRA_FAMILIES: dict[str, ExtraFamily] = {
+    # layouts of their own with the seen look (the "scene diversity" lever)
+    "extra": ExtraFamily(f"proc_{EXTRA_STYLE}_", EXTRA_SEED_BASE, "seen", "extra"),
+    # the same with a randomised look (:data:`assets.RANDOM_POOL`; the "appearance diversity" lever, docs/training.md)
+    "dr": ExtraFamily("proc_dr_", DR_SEED_BASE, assets.RANDOM_POOL, "randomised"),
+}
+"""``collect --scenes FAMILY:N`` → the first N scenes of a family."""
 
 POOLS: tuple[str, ...] = SPLITS + (assets.RANDOM_POOL,)
 """Asset pools of ``procedural:STYLE:SEED:POOL``."""
 
 
-def extra_scene_names(n: int) -> list[str]:
-    """The first ``n`` extra training scenes: ``proc_apartment_0`` … ``proc_apartment_{n-1}``."""
+def extra_scene_names(n: int, family: str = "extra") -> list[str]:
+    """The first ``n`` scenes of an :data:`EXTRA_FAMILIES` family: ``proc_apartment_0`` …
+    ``proc_apartment_{n-1}`` for ``extra``, ``proc_dr_0`` … for ``dr``."""
+    f = EXTRA_FAMILIES[family]
     if not 0 <= n <= EXTRA_MAX:
-        raise ValueError(f"the number of extra scenes must be in 0..{EXTRA_MAX}, got {n}")
-    return [f"proc_{EXTRA_STYLE}_{k}" for k in range(n)]
-
-
-def dr_scene_names(n: int) -> list[str]:
-    """The first ``n`` randomised-appearance training scenes: ``proc_dr_0`` … ``proc_dr_{n-1}``."""
-    if not 0 <= n <= EXTRA_MAX:
-        raise ValueError(f"the number of randomised scenes must be in 0..{EXTRA_MAX}, got {n}")
-    return [f"{DR_PREFIX}{k}" for k in range(n)]
+        raise ValueError(f"the number of {f.what} scenes must be in 0..{EXTRA_MAX}, got {n}")
+    return [f"{f.prefix}{k}" for k in range(n)]
 
 CEILING_HEIGHT = 2.6
 EXTERIOR_WALL = 0.15  # thickness, metres
@@ -186,7 +198,7 @@ class SceneSpec:
 
     name: str
     split: str
-    """``seen``, ``novel``, ``train-extra`` (``proc_apartment_K``) or ``procedural``."""
+    """``seen``, ``novel``, ``train-extra`` (``proc_apartment_K``, ``proc_dr_K``) or ``procedural``."""
     style: str
     seed: int
     bounds: tuple[float, float, float, float]
@@ -278,18 +290,13 @@ def get_scene(name: str) -> SceneSpec:
     if name in _NAMED:
         split, style, seed = _NAMED[name]
         return _generate(name, split, style, seed, split)
-    extra = re.fullmatch(rf"proc_{EXTRA_STYLE}_(\d+)", name)
-    if extra is not None:
-        k = int(extra.group(1))
-        if k >= EXTRA_MAX or name != f"proc_{EXTRA_STYLE}_{k}":  # one name per scene: no leading zeros
-            raise _unknown(f"extra scene {name!r}: expected proc_{EXTRA_STYLE}_K with K in 0..{EXTRA_MAX - 1}")
-        return _generate(name, EXTRA_SPLIT, EXTRA_STYLE, EXTRA_SEED_BASE + k, "seen")
-    dr = re.fullmatch(rf"{DR_PREFIX}(\d+)", name)
-    if dr is not None:
-        k = int(dr.group(1))
-        if k >= EXTRA_MAX or name != f"{DR_PREFIX}{k}":
-            raise _unknown(f"randomised scene {name!r}: expected {DR_PREFIX}K with K in 0..{EXTRA_MAX - 1}")
-        return _generate(name, EXTRA_SPLIT, EXTRA_STYLE, DR_SEED_BASE + k, assets.RANDOM_POOL)
+    for family in EXTRA_FAMILIES.values():
+        extra = re.fullmatch(rf"{family.prefix}(\d+)", name)
+        if extra is not None:
+            k = int(extra.group(1))
+            if k >= EXTRA_MAX or name != f"{family.prefix}{k}":  # one name per scene: no leading zeros
+                raise _unknown(f"{family.what} scene {name!r}: expected {family.prefix}K with K in 0..{EXTRA_MAX - 1}")
+            return _generate(name, EXTRA_SPLIT, EXTRA_STYLE, family.seed_base + k, family.pool)
     if name.startswith("procedural:"):
         parts = name.split(":")
         if len(parts) not in (3, 4):
