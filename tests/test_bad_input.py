@@ -74,3 +74,11 @@ def test_collect_counts_below_one_are_rc_2_and_write_nothing(tmp_path, capsys, f
     assert rc == 2, err
     assert message in err
     assert not out.exists()
+
+
+def test_eval_refuses_a_validation_scene_set_on_the_test_episodes(tmp_path, capsys):
+    rc = main(["eval", "--method", "expert", "--scenes", "val-novel-look", "--episodes-per-scene", "1",
+               "--out", str(tmp_path / "ev"), "--no-progress"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "--scenes val-novel-look is a validation set: use it with --episode-set val" in err
+    assert not (tmp_path / "ev").exists()

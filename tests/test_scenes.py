@@ -177,3 +177,20 @@ def test_a_randomised_scene_compiles_with_its_procedural_textures():
     assert n_builtin > 0
     builtin = [i for i in range(built.model.ntex) if mujoco.mj_id2name(built.model, mujoco.mjtObj.mjOBJ_TEXTURE, i).count("_") == 0]
     assert len(builtin) >= n_builtin and photo_or_mesh
+
+
+def test_novel_look_validation_set_is_the_validation_layouts_in_novel_assets_only():
+    from stereonav.envs.episodes import VALIDATION_PROCEDURAL, validation_scenes
+
+    novel_tex, novel_mesh = _novel_assets()
+    names = validation_scenes("val-novel-look")
+    assert names == [f"{n}:novel" for n in VALIDATION_PROCEDURAL]
+    for name, mixed in zip(names, VALIDATION_PROCEDURAL):
+        s, m = scenes.get_scene(name), scenes.get_scene(mixed)
+        assert s.style == m.style and s.split != "seen"
+        used = {t for t in s.textures_used if not t.startswith("mesh:")}
+        assert used and used <= novel_tex, name
+        assert set(s.meshes_used) <= novel_mesh, name
+    assert validation_scenes("val")[-6:] == list(VALIDATION_PROCEDURAL)
+    with pytest.raises(ValueError, match="unknown validation scene set 'val-novel'"):
+        validation_scenes("val-novel")

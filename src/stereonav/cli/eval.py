@@ -23,7 +23,9 @@ def configure(p: argparse.ArgumentParser) -> None:
         "--scenes",
         nargs="+",
         default=["novel"],
-        help="seen | novel | all | scene names | procedural:STYLE:SEED (N episodes sampled from the name)",
+        help="seen | novel | all | scene names | procedural:STYLE:SEED (N episodes sampled from the name); "
+             "with --episode-set val also val (the 5 seen scenes and six procedural ones) or val-novel-look "
+             "(those six layouts with the novel scenes' textures and meshes only)",
     )
     p.add_argument("--episode-set", choices=("test", "val"), default="test",
                    help="test: the fixed episodes (final numbers only); val: validation episodes from their own "
@@ -105,12 +107,12 @@ def run(args: argparse.Namespace) -> int:
         raise StereoNavError("--episodes-per-scene must be at least 1")
     if args.max_steps < 1:
         raise StereoNavError("--max-steps must be at least 1")
-    if args.scenes == ["val"]:
-        from stereonav.envs.episodes import validation_scenes
+    from stereonav.envs.episodes import VALIDATION_SCENE_SETS, validation_scenes
 
+    if len(args.scenes) == 1 and args.scenes[0] in VALIDATION_SCENE_SETS:
         if args.episode_set != "val":
-            raise StereoNavError("--scenes val is the validation set: use it with --episode-set val")
-        scenes = validation_scenes()
+            raise StereoNavError(f"--scenes {args.scenes[0]} is a validation set: use it with --episode-set val")
+        scenes = validation_scenes(args.scenes[0])
     else:
         scenes = resolve_scenes(args.scenes)
     from stereonav.geometry.camera import CameraSpec

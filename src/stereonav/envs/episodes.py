@@ -117,16 +117,27 @@ VALIDATION_PROCEDURAL = tuple(f"procedural:{style}:{seed}" for style, seed in
                                ("cafe", 9120), ("cafe", 9121)))
 """Procedural validation scenes, two of every style (offices and cafés included); their layouts
 come from seeds no named scene uses, their textures and meshes from every pool."""
+VALIDATION_NOVEL_LOOK = tuple(f"{name}:novel" for name in VALIDATION_PROCEDURAL)
+"""The same six layouts built with the novel asset pool only: the look of the novel test scenes
+(their textures and meshes), which the mixed-pool scenes above show at half strength. A learned
+perception's failure in new scenes comes with that look (docs/models.md, "New layouts, or a new look?")."""
+VALIDATION_SCENE_SETS = ("val", "val-novel-look")
+"""Names ``stereonav eval --scenes`` takes for the validation scenes (with ``--episode-set val``)."""
 EPISODE_SETS = ("test", "val")
 """``test``: the 130 fixed episodes (final numbers only); ``val``: validation episodes, for choosing
 recipes and checkpoints (docs/policy.md)."""
 
 
-def validation_scenes() -> list[str]:
-    """The scenes of the validation set: the 5 seen scenes and :data:`VALIDATION_PROCEDURAL`."""
+def validation_scenes(scene_set: str = "val") -> list[str]:
+    """The scenes of a validation set: ``val``, the 5 seen scenes and :data:`VALIDATION_PROCEDURAL`;
+    ``val-novel-look``, :data:`VALIDATION_NOVEL_LOOK`."""
     from stereonav.sim.scenes import scenes_for_split
 
-    return scenes_for_split("seen") + list(VALIDATION_PROCEDURAL)
+    if scene_set == "val":
+        return scenes_for_split("seen") + list(VALIDATION_PROCEDURAL)
+    if scene_set == "val-novel-look":
+        return list(VALIDATION_NOVEL_LOOK)
+    raise ValueError(f"unknown validation scene set {scene_set!r}; known: {', '.join(VALIDATION_SCENE_SETS)}")
 
 
 def validation_episodes_for_scene(scene: str, n: int, world=None) -> list[Episode]:
