@@ -119,7 +119,7 @@ VALIDATION_PROCEDURAL = tuple(f"procedural:{style}:{seed}" for style, seed in
 come from seeds no named scene uses, their textures and meshes from every pool."""
 VALIDATION_NOVEL_LOOK = tuple(f"{name}:novel" for name in VALIDATION_PROCEDURAL)
 """The same six layouts built with the novel asset pool only: the look of the novel test scenes
-(their textures and meshes), which the mixed-pool scenes above show at half strength. A learned
+(their textures and meshes), of which the mixed-pool scenes above hold only a part. A learned
 perception's failure in new scenes comes with that look (docs/models.md, "New layouts, or a new look?")."""
 VALIDATION_SCENE_SETS = ("val", "val-novel-look")
 """Names ``stereonav eval --scenes`` takes for the validation scenes (with ``--episode-set val``)."""
