@@ -17,7 +17,7 @@ from stereonav.datasets.validate import validate_dataset
 
 REPO = Path(__file__).resolve().parents[1]
 SCENE = "apartment_0"
-EPISODES = 12  # enough that the signal always lands mid-collection, even on an idle machine
+EPISODES = 6  # two workers: when the first file lands, at least four episodes are still to come
 
 pytestmark = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
 
