@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 
+from processes import alive, descendants
 from stereonav.datasets.reader import episode_files, temporary_files
 from stereonav.datasets.validate import validate_dataset
 
@@ -28,32 +29,6 @@ def _cmd(out: Path, *extra: str) -> list[str]:
             "--resolution", "64", "48", "--no-progress", *extra]
 
 
-def _stat(pid: int) -> tuple[str, int] | None:
-    """(state, parent pid) of a live process, None when it is gone."""
-    try:
-        text = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return None
-    fields = text[text.rindex(")") + 2:].split()
-    return fields[0], int(fields[1])
-
-
-def _descendants(root: int) -> set[int]:
-    parents: dict[int, int] = {}
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit() and (st := _stat(int(d.name))) is not None:
-            parents[int(d.name)] = st[1]
-    found, frontier = set(), {root}
-    while frontier:
-        frontier = {p for p, pp in parents.items() if pp in frontier} - found
-        found |= frontier
-    return found
-
-
-def _alive(pids: set[int]) -> set[int]:
-    return {p for p in pids if (st := _stat(p)) is not None and st[0] not in ("Z", "X")}
-
-
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL, signal.SIGINT], ids=["sigterm", "sigkill", "ctrl-c"])
 def test_killed_collect_leaves_no_process_and_resume_completes(tmp_path, sig):
     out = tmp_path / "demos"
@@ -66,9 +41,9 @@ def test_killed_collect_leaves_no_process_and_resume_completes(tmp_path, sig):
         while not episode_files(out):  # the workers are up and writing
             assert proc.poll() is None, proc.stdout.read().decode()
             assert time.monotonic() < deadline, "no episode written in 180 s"
-            children |= _descendants(proc.pid)
+            children |= descendants(proc.pid)
             time.sleep(0.05)
-        children |= _descendants(proc.pid)
+        children |= descendants(proc.pid)
         assert len(children) >= 2, "expected the worker processes"
         if sig == signal.SIGINT:
             os.killpg(proc.pid, sig)  # Ctrl-C: the terminal signals the whole foreground group
@@ -76,9 +51,9 @@ def test_killed_collect_leaves_no_process_and_resume_completes(tmp_path, sig):
             os.kill(proc.pid, sig)  # the main process only, as `kill PID` or the OOM killer would
         proc.wait(timeout=30)
         deadline = time.monotonic() + 10
-        while _alive(children) and time.monotonic() < deadline:
+        while alive(children) and time.monotonic() < deadline:
             time.sleep(0.1)
-        left = _alive(children)
+        left = alive(children)
         assert not left, f"processes left behind 10 s after {sig.name}: {sorted(left)}"
     finally:
         if proc.poll() is None:

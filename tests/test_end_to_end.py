@@ -16,7 +16,7 @@ def test_smoke_reproduction(tmp_path):
     out = tmp_path / "repro"
     env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
     cmd = [sys.executable, "-m", "stereonav.cli.main", "reproduce", "--preset", "smoke", "--out", str(out),
-           "--only", *RUNS, "--skip-cost", "--no-progress", "--seeds", "0", "1"]
+           "--only", *RUNS, "--skip-cost", "--no-progress", "--seeds", "0", "1", "--eval-workers", "2"]
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900)
     assert proc.returncode == 0, proc.stderr[-4000:]
 

@@ -67,10 +67,14 @@ def configure(p: argparse.ArgumentParser) -> None:
                    help="also log each step to a Rerun recording: images, voxels, map and path, goal, commands "
                         "(docs/rerun.md; needs pip install -e .[rerun])")
     p.add_argument("--backend", choices=("local", "ray"), default="local",
-                   help="'local': episodes one after another in this process (default); 'ray': one Ray task per "
-                        "episode, on a local Ray instance of --workers CPUs or the cluster at --ray-address, the "
-                        "records appended here in order (pip install -e .[ray]; docs/scale.md)")
-    p.add_argument("--workers", type=int, default=2, metavar="K", help="--backend ray: CPUs of the local Ray instance")
+                   help="'local': on this machine, in this process or in --workers processes (default); 'ray': one "
+                        "Ray task per episode, on a local Ray instance of --workers CPUs or the cluster at "
+                        "--ray-address; either way the records are appended here in order (pip install -e .[ray]; "
+                        "docs/scale.md)")
+    p.add_argument("--workers", type=int, default=None, metavar="K",
+                   help="--backend local: worker processes, one torch thread each, for K cores (1 unless given: "
+                        "the episodes run in this process); --backend ray: CPUs of the local Ray instance (2 unless "
+                        "given). The records are the same for any K")
     p.add_argument("--ray-address", default=None, metavar="auto|HOST:PORT",
                    help="--backend ray: connect to this running Ray cluster")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object on stdout, nothing else")
@@ -85,11 +89,13 @@ def run(args: argparse.Namespace) -> int:
     from stereonav.pipeline.agents import make_agent
 
     preset = resolve_preset(args.preset, args.set)
+    if args.workers is None:
+        args.workers = 2 if args.backend == "ray" else 1
+    if args.workers < 1:
+        raise StereoNavError(f"--workers must be at least 1, got {args.workers}")
+    if args.rerun is not None and (args.backend == "ray" or args.workers > 1):
+        raise StereoNavError("--rerun records in this process: use it with --backend local and one worker")
     if args.backend == "ray":
-        if args.rerun is not None:
-            raise StereoNavError("--rerun records in this process: use it with --backend local")
-        if args.workers < 1:
-            raise StereoNavError(f"--workers must be at least 1, got {args.workers}")
         from stereonav.pipeline.ray_backend import import_ray
 
         import_ray()  # a missing Ray is said at once
@@ -162,6 +168,15 @@ def run(args: argparse.Namespace) -> int:
                                    progress=not args.no_progress and not args.json,
                                    end_on_collision=args.collisions == "end", max_steps=args.max_steps,
                                    episode_set=args.episode_set)
+        elif args.workers > 1:
+            from stereonav.evaluation.runner import eval_camera
+            from stereonav.pipeline.eval_pool import evaluate_pool
+
+            eval_camera(agent, row, camera, None)
+            records = evaluate_pool(agent_args, row, scenes, args.episodes_per_scene, args.out, camera,
+                                    workers=args.workers, progress=not args.no_progress and not args.json,
+                                    end_on_collision=args.collisions == "end", max_steps=args.max_steps,
+                                    episode_set=args.episode_set)
         else:
             records = evaluate(
                 lambda: agent, row, scenes, args.episodes_per_scene, args.out, camera=camera,

@@ -16,6 +16,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--preset", choices=PRESET_NAMES, default="cpu", help="size of the reproduction")
     p.add_argument("--out", type=Path, default=None, help="output directory; re-run the same command to resume")
     p.add_argument("--workers", type=int, default=2, help="collection worker processes")
+    p.add_argument("--eval-workers", type=int, default=1, metavar="K",
+                   help="evaluation worker processes, one torch thread each (as eval --workers; the records are "
+                        "the same for any K): K for K cores, 1 when two reproductions share the cores")
     p.add_argument("--only", nargs="+", default=None, metavar="RUN",
                    help=f"train/evaluate only these runs ({trained}; {evaluated}: evaluated only, "
                         "planner-snn on the snn run's model)")
@@ -53,6 +56,8 @@ def run(args: argparse.Namespace) -> int:
         raise StereoNavError("--out is required")
     if args.threads is not None and args.threads < 1:
         raise StereoNavError("--threads must be at least 1")
+    if args.eval_workers < 1:
+        raise StereoNavError(f"--eval-workers must be at least 1, got {args.eval_workers}")
     from stereonav.cli.options import resolve_preset
 
     resolve_preset(args.preset, args.set)  # a bad --set is a one-line error before anything is written
@@ -65,6 +70,6 @@ def run(args: argparse.Namespace) -> int:
         runs = tuple(r for r in all_runs if r.name in args.only)
     paths = reproduce(args.preset, args.out, runs=runs, workers=args.workers, progress=not args.no_progress,
                       skip_cost=args.skip_cost, threads=args.threads, recipe=args.recipe, seeds=args.seeds,
-                      overrides=args.set)
+                      overrides=args.set, eval_workers=args.eval_workers)
     print(f"report written: {paths.get('report')}")
     return 0

@@ -351,6 +351,8 @@ def collect_episode(scene: str, index: int) -> dict:
                     pose=info["pose"],
                 )
                 progress.put(1)  # one small message per frame: the bar's frames/s
+                if _GUARD["stopping"]:  # SIGTERM's _WorkerStop was swallowed by a finaliser: drop the episode now
+                    raise _WorkerStop
                 if learner is not None:  # the model drives; the expert's action is only the label
                     action = env.robot.clip_action(learner.act({**obs, K.VOXELS: voxels}, info)).astype(np.float32)
                 elif noise is not None:  # DART: the perturbed action is executed, the clean one was stored
@@ -422,8 +424,9 @@ def _on_worker_sigterm(signum, frame) -> None:
 
 def _quiet_stop_in_finaliser(unraisable) -> None:
     # SIGTERM's _WorkerStop can land inside a finaliser (a weakref callback, a __del__), where Python
-    # prints "Exception ignored" and goes on; the grace timer then ends the worker (a leftover
-    # temporary episode file is removed by --resume, as after SIGKILL). Anything else is reported.
+    # prints "Exception ignored" and goes on; the episode loop then raises it again at its next frame
+    # (collect_episode), and the grace timer ends a worker stuck elsewhere (a leftover temporary
+    # episode file is removed by --resume, as after SIGKILL). Anything else is reported.
     if isinstance(unraisable.exc_value, _WorkerStop):
         return
     sys.__unraisablehook__(unraisable)
@@ -438,9 +441,9 @@ def _watch_parent(parent_pid: int) -> None:
             return
 
 
-def _init_guarded_worker(parent_pid: int, *init_args) -> None:
-    """Worker initializer: the parent alone decides on Ctrl-C, SIGTERM drops the episode in
-    flight, and a worker whose parent died stops by itself."""
+def guard_worker(parent_pid: int) -> None:
+    """Called first in a worker process: the parent alone decides on Ctrl-C, SIGTERM drops the
+    episode in flight, and a worker whose parent died stops by itself."""
     # Ctrl-C reaches the whole process group; the parent stops the workers itself, so a worker
     # never dies on SIGINT mid-teardown (the stray "Exception ignored ... KeyboardInterrupt").
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -449,6 +452,10 @@ def _init_guarded_worker(parent_pid: int, *init_args) -> None:
     if os.getppid() != parent_pid:  # the parent died before we got here
         _exit_worker()
     threading.Thread(target=_watch_parent, args=(parent_pid,), name="parent-watch", daemon=True).start()
+
+
+def _init_guarded_worker(parent_pid: int, *init_args) -> None:
+    guard_worker(parent_pid)
     _init_worker(*init_args)
 
 
@@ -671,7 +678,7 @@ class CollectInterrupted(KeyboardInterrupt):
 
 
 @contextmanager
-def _stop_signals() -> Iterator[list[int]]:
+def stop_signals() -> Iterator[list[int]]:
     """While scheduling, SIGINT and SIGTERM only record themselves; the loop then stops the pool.
 
     A KeyboardInterrupt raised wherever the parent happens to be (inside a weakref callback of
@@ -693,7 +700,7 @@ def _stop_signals() -> Iterator[list[int]]:
             signal.signal(s, handler)
 
 
-def _stop_pool(pool: ProcessPoolExecutor) -> None:
+def stop_pool(pool: ProcessPoolExecutor) -> None:
     """End the workers now: each drops its episode in flight (SIGTERM), stragglers are killed."""
     procs = list((getattr(pool, "_processes", None) or {}).values())
     manager = getattr(pool, "_executor_manager_thread", None)
@@ -732,7 +739,7 @@ def _run_pool(out, config, tasks, workers, show_progress, result, on_episode) ->
             if first_frame_at is None:
                 first_frame_at = time.perf_counter()
 
-    with _stop_signals() as stop:
+    with stop_signals() as stop:
         pool = ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=ctx,
                                    initializer=_init_guarded_worker,
                                    initargs=(os.getpid(), str(out), config.to_dict(), progress_queue))
@@ -751,7 +758,7 @@ def _run_pool(out, config, tasks, workers, show_progress, result, on_episode) ->
                 if elapsed > 1.0:
                     bar.set_postfix_str(f"{recorded / elapsed:.1f} frames/s, {result.frames} frames kept")
         except BaseException:
-            _stop_pool(pool)
+            stop_pool(pool)
             raise
         else:
             pool.shutdown(wait=True)

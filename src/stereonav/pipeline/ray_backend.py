@@ -131,7 +131,7 @@ def run_ray(out: Path, config, tasks: list[tuple[str, int]], workers: int, addre
     t0 = time.perf_counter()
     cfg = config.to_dict()
     refs: dict[Any, tuple[str, int]] = {}
-    with C._stop_signals() as stop:
+    with C.stop_signals() as stop:
         try:
             refs = {task.remote(str(out), cfg, scene, i): (scene, i) for scene, i in tasks}
             pending = list(refs)
@@ -162,34 +162,6 @@ def run_ray(out: Path, config, tasks: list[tuple[str, int]], workers: int, addre
 
 
 # -- evaluation: one episode a task, records appended by the driver in order ---------------------
-_EVAL: dict[str, Any] = {}
-
-
-def ray_eval_episode(agent_args: dict, camera: dict, end_on_collision: bool, max_steps: int, scene: str,
-                     episode) -> dict:
-    """One Ray task of ``eval --backend ray``: :func:`~stereonav.evaluation.runner.run_episode` with the
-    agent ``make_agent(**agent_args)`` on a world of ``camera`` (both built once per worker)."""
-    from stereonav.evaluation.runner import make_eval_env, run_episode
-    from stereonav.geometry.camera import CameraSpec
-    from stereonav.geometry.robot import RobotSpec
-    from stereonav.pipeline.agents import make_agent
-    from stereonav.sim.world import World
-
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    key = (repr(sorted(agent_args.items())), repr(camera), end_on_collision, max_steps)
-    if _EVAL.get("key") != key:
-        if _EVAL.get("world") is not None:
-            _EVAL["world"].close()
-        spec = CameraSpec.from_dict(camera)
-        _EVAL.clear()
-        _EVAL.update(key=key, agent=make_agent(**agent_args), world=World(spec, RobotSpec()), envs={}, camera=spec)
-    envs = _EVAL["envs"]
-    if scene not in envs:
-        envs[scene] = make_eval_env(scene, _EVAL["camera"], set(_EVAL["agent"].needs), end_on_collision, max_steps,
-                                    _EVAL["world"])
-    return run_episode(envs[scene], _EVAL["agent"], episode)
-
-
 def evaluate_ray(agent_args: dict, method: str, scenes: list[str], episodes_per_scene: int, out_dir: Path,
                  camera, workers: int = 2, address: str | None = None, progress: bool = True,
                  end_on_collision: bool = True, max_steps: int = 500, episode_set: str = "test") -> list[dict]:
@@ -199,6 +171,7 @@ def evaluate_ray(agent_args: dict, method: str, scenes: list[str], episodes_per_
 
     from stereonav.evaluation.runner import append_record, finish_record, open_records, plan_episodes
     from stereonav.geometry.robot import RobotSpec
+    from stereonav.pipeline.eval_pool import eval_episode_task
     from stereonav.sim.world import World
 
     ray = import_ray()
@@ -211,7 +184,7 @@ def evaluate_ray(agent_args: dict, method: str, scenes: list[str], episodes_per_
     if not plan:
         return records
     started = _init_ray(ray, address, workers)
-    task = ray.remote(num_cpus=1, max_retries=0)(ray_eval_episode)
+    task = ray.remote(num_cpus=1, max_retries=0)(eval_episode_task)
     bar = tqdm(total=len(plan), desc=f"eval {method} (ray)", unit="ep", disable=not progress, dynamic_ncols=True)
     refs: list[Any] = []
     try:

@@ -134,7 +134,7 @@ def _mark(out: Path, state: dict, stage: str) -> None:
 
 def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] | None = None, workers: int = 2,
               progress: bool = True, skip_cost: bool = False, threads: int | None = None,
-              recipe: str | None = None, seeds=None, overrides=()) -> dict:
+              recipe: str | None = None, seeds=None, overrides=(), eval_workers: int = 1) -> dict:
     """Run (or continue) the reproduction in ``out``; returns the report's paths.
 
     Each run is trained and then evaluated before the next one starts, so an interrupted
@@ -144,6 +144,8 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] | None = None, 
     ``seeds``: also train and evaluate the :func:`seeded_methods` runs with these training seeds
     (:func:`with_seeds`); ``report/seeds.md`` gives their mean ± spread. ``overrides``: dotted
     ``SECTION.FIELD=VALUE`` changes to the preset (:func:`~stereonav.configs.presets.apply_overrides`).
+    ``eval_workers``: processes each evaluation runs its episodes in (speed only, never the records;
+    :mod:`~stereonav.pipeline.eval_pool`).
 
     The stages, each skipped when done: collect (:func:`_collect`), per run train and evaluate
     (:func:`_train_run`, :func:`_evaluate_run`), the cost table (:func:`_cost`), the report
@@ -201,7 +203,7 @@ def reproduce(preset_name: str, out: Path, runs: tuple[Run, ...] | None = None, 
             _train_run(out, r, preset, recipe)
             _mark(out, state, f"train:{r.name}")
         if step(f"eval:{r.name}"):
-            _evaluate_run(out, r, preset, progress)
+            _evaluate_run(out, r, preset, progress, eval_workers)
             _mark(out, state, f"eval:{r.name}")
     if skip_cost:
         _say(f"stage {stages.index('cost') + 1}/{len(stages)} cost: skipped (--skip-cost); the report has no cost table")
@@ -256,21 +258,31 @@ def _without_emulated_bf16(preset):
     return preset.replace(train={"amp": False, "stage_overrides": stages})
 
 
-def _evaluate_run(out: Path, r: Run, preset, progress: bool) -> None:
-    """``r`` on the fixed episodes of every seen and novel scene, into ``out/eval/<run>``."""
-    from stereonav.evaluation.runner import evaluate, resolve_scenes
+def _evaluate_run(out: Path, r: Run, preset, progress: bool, workers: int = 1) -> None:
+    """``r`` on the fixed episodes of every seen and novel scene, into ``out/eval/<run>`` (in ``workers`` processes)."""
+    from stereonav.evaluation.runner import eval_camera, evaluate, resolve_scenes
     from stereonav.pipeline.agents import make_agent
 
     if r.trained:
-        agent = make_agent(r.method, out / "train" / r.name / "model.pt")
+        agent_args = dict(method=r.method, checkpoint=str(out / "train" / r.name / "model.pt"))
     else:
         ckpt = out / "train" / r.checkpoint_from / "model.pt" if r.checkpoint_from else None
         if ckpt is not None and not ckpt.is_file():
             from stereonav.errors import StereoNavError
 
             raise StereoNavError(f"run {r.name} reads {ckpt}: train the {r.checkpoint_from} run first")
-        agent = make_agent(r.method, ckpt, preset.data.camera_spec(), perception=r.perception)
-    evaluate(lambda: agent, r.report_as or r.name, resolve_scenes(["seen", "novel"]), preset.eval.episodes_per_scene,
+        agent_args = dict(method=r.method, checkpoint=None if ckpt is None else str(ckpt),
+                          camera=preset.data.camera_spec(), perception=r.perception)
+    agent = make_agent(**agent_args)
+    name, scenes = r.report_as or r.name, resolve_scenes(["seen", "novel"])
+    if workers > 1:
+        from stereonav.pipeline.eval_pool import evaluate_pool
+
+        evaluate_pool(agent_args, name, scenes, preset.eval.episodes_per_scene, out / "eval" / r.name,
+                      eval_camera(agent, name, agent.camera, None), workers=workers, progress=progress,
+                      max_steps=preset.eval.max_steps)
+        return
+    evaluate(lambda: agent, name, scenes, preset.eval.episodes_per_scene,
              out / "eval" / r.name, camera=agent.camera, progress=progress, max_steps=preset.eval.max_steps)
 
 

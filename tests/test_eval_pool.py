@@ -1,0 +1,89 @@
+"""``stereonav eval --workers K``: the records of a one-process run, resumed the same way, and no
+worker left behind when the evaluation is killed."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from processes import alive, descendants
+from stereonav.cli.main import main
+from stereonav.evaluation.runner import EPISODES_FILE, read_records
+
+REPO = Path(__file__).resolve().parents[1]
+PLANNER = ["eval", "--method", "planner", "--perception", "gt", "--scenes", "apartment_5", "cafe_0",
+           "--resolution", "96", "54", "--no-progress"]
+EVAL = [*PLANNER, "--max-steps", "40", "--json"]
+
+
+def _records(out: Path) -> dict[tuple[str, str], dict]:
+    recs = read_records(out / EPISODES_FILE)
+    for r in recs:
+        r.pop("wall_time")
+    return {(r["scene"], r["episode_id"]): r for r in recs}
+
+
+def test_two_workers_resume_to_the_records_of_one_process(tmp_path):
+    assert main([*EVAL, "--episodes-per-scene", "2", "--out", str(tmp_path / "one")]) == 0
+    # half of it in this process, then the rest resumed by two workers
+    assert main([*EVAL, "--episodes-per-scene", "1", "--out", str(tmp_path / "pool")]) == 0
+    assert main([*EVAL, "--episodes-per-scene", "2", "--out", str(tmp_path / "pool"), "--workers", "2"]) == 0
+    one, pool = _records(tmp_path / "one"), _records(tmp_path / "pool")
+    assert len(one) == 4 and one == pool
+    # the workers' records are appended in the plan's order, after the resumed ones
+    lines = [json.loads(x) for x in (tmp_path / "pool" / EPISODES_FILE).read_text().splitlines()]
+    assert [(r["scene"], r["episode_id"]) for r in lines] == [
+        ("apartment_5", "000"), ("cafe_0", "000"), ("apartment_5", "001"), ("cafe_0", "001")]
+    summaries = [json.loads((tmp_path / d / "summary.json").read_text()) for d in ("one", "pool")]
+    strip = [{k: v for k, v in s.items() if "time" not in k} for s in summaries]
+    assert strip[0] == strip[1]
+
+
+def test_rerun_with_workers_is_refused(tmp_path, capsys):
+    rc = main([*EVAL, "--episodes-per-scene", "1", "--out", str(tmp_path / "ev"), "--workers", "2",
+               "--rerun", str(tmp_path / "x.rrd")])
+    assert rc == 2 and "one worker" in capsys.readouterr().err
+    assert not (tmp_path / "ev").exists()
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
+def test_killed_evaluation_leaves_no_worker(tmp_path):
+    out = tmp_path / "ev"
+    cmd = [sys.executable, "-m", "stereonav.cli.main", *PLANNER, "--max-steps", "150", "--episodes-per-scene", "6",
+           "--workers", "2", "--out", str(out)]
+    env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    proc = subprocess.Popen(cmd, cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            start_new_session=True)
+    workers: set[int] = set()
+    try:
+        deadline = time.monotonic() + 180
+        while not read_records(out / EPISODES_FILE):  # the workers are up and their first record is in
+            assert proc.poll() is None, proc.stdout.read().decode()
+            assert time.monotonic() < deadline, "no record written in 180 s"
+            workers |= descendants(proc.pid)
+            time.sleep(0.05)
+        workers |= descendants(proc.pid)
+        assert len(workers) >= 2, "expected the worker processes"
+        os.kill(proc.pid, signal.SIGKILL)  # the parent only, as the OOM killer would
+        proc.wait(timeout=30)
+        deadline = time.monotonic() + 10
+        while alive(workers) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not alive(workers), f"workers left behind 10 s after SIGKILL: {sorted(alive(workers))}"
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    written = read_records(out / EPISODES_FILE)
+    assert 1 <= len(written) < 12 and all(line.endswith("\n") for line in
+                                          (out / EPISODES_FILE).read_text().splitlines(keepends=True))
