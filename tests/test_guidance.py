@@ -86,6 +86,31 @@ def test_path_guide_leads_round_a_wall_it_sees(side):
         guide.act(obs, {"pose": np.zeros(3)})
 
 
+@pytest.mark.parametrize("clear", [False, True])
+def test_a_guide_that_clears_its_map_when_no_path_forgets_a_phantom_seen_once(clear):
+    grid = GridSpec()
+    guide = PathGuide(GroundTruthVoxels(), grid=grid, config=PlannerConfig(clear_when_no_path=clear))
+    pose = {"pose": np.zeros(3)}
+    guide.reset(pose)
+    goal = np.array([2.0, 1.0, 0.0], np.float32)  # 2 m straight ahead
+    # one frame draws a closed 1 m box round the goal (a phantom: the next frames show nothing there)
+    box = _wall_voxels(grid, 1.5, -0.5, 0.5) | _wall_voxels(grid, 2.5, -0.5, 0.5)
+    s = grid.voxel_size
+    iz0, iz1 = int(1.5 / s), int(2.5 / s) + 2
+    for x in (-0.5, 0.5):
+        ix = int((x - grid.x_min) / s)
+        box[ix:ix + 2, 1:8, iz0:iz1] = 1
+    guide.waypoint({K.VOXELS: box, K.GOAL: goal}, pose)
+    assert guide.path is None  # no way in, with or without clearing: this frame itself holds the box
+    empty = {K.VOXELS: np.zeros(grid.shape, np.uint8), K.GOAL: goal}
+    for _ in range(guide.config.replan_every):  # to the next (periodic) replan
+        guide.waypoint(empty, pose)
+    if clear:  # that replan failed on the fused map; on this frame's alone the way is open
+        assert guide.path is not None and guide.clears == 2
+    else:  # the box stays (miss_weight 0: once seen occupied, always)
+        assert guide.path is None and guide.clears == 0
+
+
 def test_guided_model_reads_goal_and_waypoint_and_round_trips(tmp_path):
     from stereonav.policy.checkpoint import load_checkpoint, save_checkpoint
     from stereonav.policy.factory import build_model

@@ -76,6 +76,10 @@ class PlannerConfig:
     """When A* finds no path at any margin: None = no path (the planner waits, a guide points at the
     goal); a number = the path crossing the fewest blocked cells, each costing ``1 + soft_plan_penalty``
     free ones (:func:`~stereonav.navigation.planner.plan_on_map`), the way through over-drawn obstacles."""
+    clear_when_no_path: bool = False
+    """A waypoint guide's recovery (as a navigation stack's "clear costmap"): when A* finds no path,
+    forget the fused map, keep only the current frame and plan again on it; obstacles the perception
+    draws again come back with the next frames, stale ones (phantoms seen once) do not."""
     safety_margin: float = 0.04
     """Metres added to the radius for the arcs' safety check (≥ half a map cell's diagonal)."""
     snap_distance: float = 0.4
@@ -242,6 +246,8 @@ class PlannerAgent:
         self.steps = 0
         self.replans = 0
         self.turns_in_place = 0
+        self.clears = 0
+        """Times the map was forgotten (``clear_when_no_path``)."""
 
     def act(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
         cfg, robot = self.config, self.config.robot
