@@ -91,7 +91,7 @@ class PathGuide(PlannerAgent):
             voxels = self.perception(observation)
         pose = self.odometry.update(info["pose"])
         self.observe(pose, voxels)
-        self._frame = (pose, voxels)
+        self._voxels = voxels  # this step's, for clear_when_no_path
         return pose
 
     def plan_step(self, observation: dict[str, np.ndarray], info: dict[str, Any],
@@ -116,19 +116,9 @@ class PathGuide(PlannerAgent):
                 raise ValueError("a confirming guide needs a map of the same size and resolution")
             occ = OccupancyMap(occ.grid & other.grid, occ.origin, occ.resolution)
         self._maybe_replan(occ, pose, goal)
-        if cfg.clear_when_no_path and self.path is None and self._since_plan == 0 and confirm is None:
-            occ = self._clear_to_this_frame()
-            self._since_plan = cfg.replan_every  # plan on the cleared map now
-            self._maybe_replan(occ, pose, goal)
+        if confirm is None:  # two maps' agreement: neither is cleared alone
+            occ = self._clear_if_no_path(occ, pose, goal, self._voxels)
         return pose, goal, occ
-
-    def _clear_to_this_frame(self) -> OccupancyMap:
-        """``clear_when_no_path``: the map of this step's frame alone (→ its occupancy map)."""
-        cfg = self.config
-        self.map = P.EvidenceMap(cfg.map_size, cfg.map_resolution)
-        self.observe(*self._frame)
-        self.clears += 1
-        return self.map.occupancy_map(cfg.miss_weight)
 
     def aim(self, pose: np.ndarray, goal: np.ndarray, occ: OccupancyMap | None) -> np.ndarray:
         """(3,) float32 ``(d, cos θ, sin θ)``: the waypoint of a :meth:`plan_step`, in the robot frame

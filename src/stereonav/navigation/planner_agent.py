@@ -77,9 +77,11 @@ class PlannerConfig:
     goal); a number = the path crossing the fewest blocked cells, each costing ``1 + soft_plan_penalty``
     free ones (:func:`~stereonav.navigation.planner.plan_on_map`), the way through over-drawn obstacles."""
     clear_when_no_path: bool = False
-    """A waypoint guide's recovery (as a navigation stack's "clear costmap"): when A* finds no path,
-    forget the fused map, keep only the current frame and plan again on it; obstacles the perception
-    draws again come back with the next frames, stale ones (phantoms seen once) do not."""
+    """A recovery of the planner and of a waypoint guide (a navigation stack's "clear costmap"): when
+    A* finds no path, forget the fused map, keep only the current frame and plan again on it;
+    obstacles the perception draws again come back with the next frames, stale ones (phantoms seen
+    once) do not. On the lift SNN's guide in new-look scenes it turned collisions into episodes that
+    ran out of steps, with no success more (docs/models.md)."""
     safety_margin: float = 0.04
     """Metres added to the radius for the arcs' safety check (≥ half a map cell's diagonal)."""
     snap_distance: float = 0.4
@@ -258,13 +260,15 @@ class PlannerAgent:
             self.map = P.EvidenceMap(cfg.map_size, cfg.map_resolution)
         if self.perception is None:  # a PathGuide's: the caller brings each step's voxels
             raise ValueError("this planner has no perception of its own to drive with")
-        self.observe(pose, self.perception(observation))
+        voxels = self.perception(observation)
+        self.observe(pose, voxels)
         goal = P.goal_to_map(pose, observation[GOAL])
         self.steps += 1
         if math.hypot(*(goal - pose[:2])) <= cfg.stop_distance:
             return np.zeros(2, dtype=np.float32)
         occ = self.map.occupancy_map(cfg.miss_weight)
         self._maybe_replan(occ, pose, goal)
+        occ = self._clear_if_no_path(occ, pose, goal, voxels)
         safety = self._safety_map(occ, pose)
         path = self.path if self.path is not None else np.stack([pose[:2], goal])  # none: straight at the goal
         choice = P.choose_arc(pose, path, safety, self.arcs, robot.control_period, cfg.horizon, robot.w_max,
@@ -317,6 +321,21 @@ class PlannerAgent:
             self.soft_path = cfg.soft_plan_penalty is not None and self.path is not None and self._path_blocked(plan_map)
             self._since_plan = 0
             self.replans += 1
+
+    def _clear_if_no_path(self, occ: OccupancyMap, pose: np.ndarray, goal: np.ndarray,
+                          voxels: np.ndarray) -> OccupancyMap:
+        """``clear_when_no_path``: after a replan that found no path, the map of this step's frame
+        (``voxels``, seen from ``pose``) alone, planned on at once; → the occupancy map now in use."""
+        cfg = self.config
+        if not (cfg.clear_when_no_path and self.path is None and self._since_plan == 0):
+            return occ
+        self.map = P.EvidenceMap(cfg.map_size, cfg.map_resolution)
+        self.observe(pose, voxels)
+        self.clears += 1
+        occ = self.map.occupancy_map(cfg.miss_weight)
+        self._since_plan = cfg.replan_every
+        self._maybe_replan(occ, pose, goal)
+        return occ
 
     def _path_blocked(self, plan_map: OccupancyMap) -> bool:
         """The path crosses the map A* saw at its smallest margin (the last leg may end on a snapped goal)."""

@@ -263,6 +263,7 @@ def _evaluate_run(out: Path, r: Run, preset, progress: bool, workers: int = 1) -
     from stereonav.evaluation.runner import eval_camera, evaluate, resolve_scenes
     from stereonav.pipeline.agents import make_agent
 
+    agent_args: dict[str, Any]
     if r.trained:
         agent_args = dict(method=r.method, checkpoint=str(out / "train" / r.name / "model.pt"))
     else:
