@@ -81,7 +81,7 @@ class PlannerConfig:
     A* finds no path, forget the fused map, keep only the current frame and plan again on it;
     obstacles the perception draws again come back with the next frames, stale ones (phantoms seen
     once) do not. On the lift SNN's guide in new-look scenes it turned collisions into episodes that
-    ran out of steps, with no success more (docs/models.md)."""
+    ran out of steps, and reached no goal more (docs/models.md)."""
     safety_margin: float = 0.04
     """Metres added to the radius for the arcs' safety check (≥ half a map cell's diagonal)."""
     snap_distance: float = 0.4
