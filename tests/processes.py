@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import signal
+import subprocess
+import time
 from pathlib import Path
 
 
@@ -29,3 +33,21 @@ def descendants(root: int) -> set[int]:
 
 def alive(pids: set[int]) -> set[int]:
     return {p for p in pids if (st := process_stat(p)) is not None and st[0] not in ("Z", "X")}
+
+
+def left_after(pids: set[int], seconds: float = 10.0) -> set[int]:
+    """The processes of ``pids`` still alive once they have had ``seconds`` to end."""
+    deadline = time.monotonic() + seconds
+    while alive(pids) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    return alive(pids)
+
+
+def kill_group(proc: subprocess.Popen) -> None:
+    """End ``proc`` and everything of its process group (started with ``start_new_session``)."""
+    if proc.poll() is None:
+        proc.kill()
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass

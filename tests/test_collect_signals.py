@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from processes import alive, descendants
+from processes import descendants, kill_group, left_after
 from stereonav.datasets.reader import episode_files, temporary_files
 from stereonav.datasets.validate import validate_dataset
 
@@ -50,18 +50,10 @@ def test_killed_collect_leaves_no_process_and_resume_completes(tmp_path, sig):
         else:
             os.kill(proc.pid, sig)  # the main process only, as `kill PID` or the OOM killer would
         proc.wait(timeout=30)
-        deadline = time.monotonic() + 10
-        while alive(children) and time.monotonic() < deadline:
-            time.sleep(0.1)
-        left = alive(children)
+        left = left_after(children)
         assert not left, f"processes left behind 10 s after {sig.name}: {sorted(left)}"
     finally:
-        if proc.poll() is None:
-            proc.kill()
-        try:
-            os.killpg(proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
+        kill_group(proc)
     text = proc.stdout.read().decode()
     if sig != signal.SIGKILL:
         assert proc.returncode == 128 + sig, text

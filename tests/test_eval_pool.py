@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from processes import alive, descendants
+from processes import descendants, kill_group, left_after
 from stereonav.cli.main import main
 from stereonav.evaluation.runner import EPISODES_FILE, read_records
 
@@ -73,17 +73,10 @@ def test_killed_evaluation_leaves_no_worker(tmp_path):
         assert len(workers) >= 2, "expected the worker processes"
         os.kill(proc.pid, signal.SIGKILL)  # the parent only, as the OOM killer would
         proc.wait(timeout=30)
-        deadline = time.monotonic() + 10
-        while alive(workers) and time.monotonic() < deadline:
-            time.sleep(0.1)
-        assert not alive(workers), f"workers left behind 10 s after SIGKILL: {sorted(alive(workers))}"
+        left = left_after(workers)
+        assert not left, f"workers left behind 10 s after SIGKILL: {sorted(left)}"
     finally:
-        if proc.poll() is None:
-            proc.kill()
-        try:
-            os.killpg(proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
+        kill_group(proc)
     written = read_records(out / EPISODES_FILE)
     assert 1 <= len(written) < 12 and all(line.endswith("\n") for line in
                                           (out / EPISODES_FILE).read_text().splitlines(keepends=True))

@@ -193,6 +193,22 @@ def open_records(out_dir: Path, end_on_collision: bool, max_steps: int,
     return path, records, done, rules
 
 
+def open_plan(scenes: list[str], episodes_per_scene: int, out_dir: Path, camera: CameraSpec, end_on_collision: bool,
+              max_steps: int, episode_set: str) -> tuple[Path, list[dict], dict, list[tuple[str, Episode]]]:
+    """For an evaluation whose workers build their own worlds: :func:`open_records` and the
+    :func:`plan_episodes` still to run (on a world opened for it) → (path, records, rules, plan)."""
+    from stereonav.geometry.robot import RobotSpec
+    from stereonav.sim.world import World
+
+    path, records, done, rules = open_records(out_dir, end_on_collision, max_steps, episode_set)
+    world = World(camera, RobotSpec())
+    try:
+        plan = plan_episodes(scenes, episodes_per_scene, episode_set, world, done)
+    finally:
+        world.close()
+    return path, records, rules, plan
+
+
 def eval_camera(agent: Agent, method: str, camera: CameraSpec | None,
                 resolution: tuple[int, int] | None) -> CameraSpec:
     """What the world renders with (see :func:`evaluate`); an agent built for another camera is refused."""

@@ -700,6 +700,19 @@ def stop_signals() -> Iterator[list[int]]:
             signal.signal(s, handler)
 
 
+@contextmanager
+def guarded_pool(workers: int, ctx, initializer: Callable[..., None], initargs: tuple) -> Iterator[ProcessPoolExecutor]:
+    """A process pool that is shut down when the block ends, and stopped at once (:func:`stop_pool`)
+    when it raises (Ctrl-C, SIGTERM, a worker's error)."""
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=initializer, initargs=initargs)
+    try:
+        yield pool
+    except BaseException:
+        stop_pool(pool)
+        raise
+    pool.shutdown(wait=True)
+
+
 def stop_pool(pool: ProcessPoolExecutor) -> None:
     """End the workers now: each drops its episode in flight (SIGTERM), stragglers are killed."""
     procs = list((getattr(pool, "_processes", None) or {}).values())
@@ -739,10 +752,8 @@ def _run_pool(out, config, tasks, workers, show_progress, result, on_episode) ->
             if first_frame_at is None:
                 first_frame_at = time.perf_counter()
 
-    with stop_signals() as stop:
-        pool = ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=ctx,
-                                   initializer=_init_guarded_worker,
-                                   initargs=(os.getpid(), str(out), config.to_dict(), progress_queue))
+    with stop_signals() as stop, guarded_pool(min(workers, len(tasks)), ctx, _init_guarded_worker,
+                                              (os.getpid(), str(out), config.to_dict(), progress_queue)) as pool:
         try:
             pending = {pool.submit(_run_task, scene, i) for scene, i in tasks}
             while pending:
@@ -757,11 +768,6 @@ def _run_pool(out, config, tasks, workers, show_progress, result, on_episode) ->
                 elapsed = time.perf_counter() - first_frame_at if first_frame_at is not None else 0.0
                 if elapsed > 1.0:
                     bar.set_postfix_str(f"{recorded / elapsed:.1f} frames/s, {result.frames} frames kept")
-        except BaseException:
-            stop_pool(pool)
-            raise
-        else:
-            pool.shutdown(wait=True)
         finally:
             bar.close()
     drain()

@@ -17,7 +17,6 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import signal
-from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures import TimeoutError as FutureTimeout
 from pathlib import Path
 from typing import Any
@@ -76,25 +75,18 @@ def evaluate_pool(agent_args: dict, method: str, scenes: list[str], episodes_per
     """:func:`~stereonav.evaluation.runner.evaluate` over ``workers`` processes; returns all records (old and new)."""
     from tqdm import tqdm
 
-    from stereonav.evaluation.runner import append_record, finish_record, open_records, plan_episodes
-    from stereonav.geometry.robot import RobotSpec
-    from stereonav.pipeline.collect import stop_pool, stop_signals
-    from stereonav.sim.world import World
+    from stereonav.evaluation.runner import append_record, finish_record, open_plan
+    from stereonav.pipeline.collect import guarded_pool, stop_signals
 
-    path, records, done, rules = open_records(out_dir, end_on_collision, max_steps, episode_set)
-    world = World(camera, RobotSpec())
-    try:
-        plan = plan_episodes(scenes, episodes_per_scene, episode_set, world, done)
-    finally:
-        world.close()
+    path, records, rules, plan = open_plan(scenes, episodes_per_scene, out_dir, camera, end_on_collision, max_steps,
+                                           episode_set)
     if not plan:
         return records
     cam = camera.to_dict()
     bar = tqdm(total=len(plan), desc=f"eval {method} ({workers} workers)", unit="ep", disable=not progress,
                dynamic_ncols=True)
-    with stop_signals() as stop:
-        pool = ProcessPoolExecutor(max_workers=min(workers, len(plan)), mp_context=mp.get_context("spawn"),
-                                   initializer=_init_eval_worker, initargs=(os.getpid(),))
+    with stop_signals() as stop, guarded_pool(min(workers, len(plan)), mp.get_context("spawn"), _init_eval_worker,
+                                              (os.getpid(),)) as pool:
         try:
             futures = [pool.submit(eval_episode_task, agent_args, cam, end_on_collision, max_steps, scene, ep)
                        for scene, ep in plan]
@@ -112,11 +104,6 @@ def evaluate_pool(agent_args: dict, method: str, scenes: list[str], episodes_per
                     records.append(rec)
                     bar.set_postfix(scene=rec["scene"], SR=f"{sum(r['success'] for r in records) / len(records):.2f}")
                     bar.update(1)
-        except BaseException:
-            stop_pool(pool)
-            raise
-        else:
-            pool.shutdown(wait=True)
         finally:
             bar.close()
     return records

@@ -169,18 +169,12 @@ def evaluate_ray(agent_args: dict, method: str, scenes: list[str], episodes_per_
     and records (``episodes.jsonl`` appended by the driver in the plan's order, so it resumes the same way)."""
     from tqdm import tqdm
 
-    from stereonav.evaluation.runner import append_record, finish_record, open_records, plan_episodes
-    from stereonav.geometry.robot import RobotSpec
+    from stereonav.evaluation.runner import append_record, finish_record, open_plan
     from stereonav.pipeline.eval_pool import eval_episode_task
-    from stereonav.sim.world import World
 
     ray = import_ray()
-    path, records, done, rules = open_records(out_dir, end_on_collision, max_steps, episode_set)
-    world = World(camera, RobotSpec())
-    try:
-        plan = plan_episodes(scenes, episodes_per_scene, episode_set, world, done)
-    finally:
-        world.close()
+    path, records, rules, plan = open_plan(scenes, episodes_per_scene, out_dir, camera, end_on_collision, max_steps,
+                                           episode_set)
     if not plan:
         return records
     started = _init_ray(ray, address, workers)
