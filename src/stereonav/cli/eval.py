@@ -157,22 +157,22 @@ def run(args: argparse.Namespace) -> int:
                                                                   predicted_voxels(agent, obs)),
             on_action=lambda step, action: logger.command(action),
         )
+    if args.backend == "ray" or args.workers > 1:
+        from stereonav.evaluation.runner import eval_camera
+
+        eval_camera(agent, row, camera, None)  # the check evaluate() makes, before any worker starts
     try:
         if args.backend == "ray":
-            from stereonav.evaluation.runner import eval_camera
             from stereonav.pipeline.ray_backend import evaluate_ray
 
-            eval_camera(agent, row, camera, None)  # the check evaluate() makes, before any task starts
             records = evaluate_ray(agent_args, row, scenes, args.episodes_per_scene, args.out, camera,
                                    workers=args.workers, address=args.ray_address,
                                    progress=not args.no_progress and not args.json,
                                    end_on_collision=args.collisions == "end", max_steps=args.max_steps,
                                    episode_set=args.episode_set)
         elif args.workers > 1:
-            from stereonav.evaluation.runner import eval_camera
             from stereonav.pipeline.eval_pool import evaluate_pool
 
-            eval_camera(agent, row, camera, None)
             records = evaluate_pool(agent_args, row, scenes, args.episodes_per_scene, args.out, camera,
                                     workers=args.workers, progress=not args.no_progress and not args.json,
                                     end_on_collision=args.collisions == "end", max_steps=args.max_steps,

@@ -669,12 +669,16 @@ def collect(
     return result
 
 
-class CollectInterrupted(KeyboardInterrupt):
-    """Collection stopped by Ctrl-C or SIGTERM: the whole episodes stay, the ones in flight are dropped."""
+class StopSignalled(KeyboardInterrupt):
+    """A pool's parent stopped by the signal ``signum`` (Ctrl-C or SIGTERM; :func:`stop_signals`)."""
 
     def __init__(self, signum: int) -> None:
         super().__init__(f"stopped by {signal.Signals(signum).name}")
         self.signum = int(signum)
+
+
+class CollectInterrupted(StopSignalled):
+    """Collection stopped by Ctrl-C or SIGTERM: the whole episodes stay, the ones in flight are dropped."""
 
 
 @contextmanager

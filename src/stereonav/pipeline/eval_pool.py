@@ -16,10 +16,11 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
-import signal
 from concurrent.futures import TimeoutError as FutureTimeout
 from pathlib import Path
 from typing import Any
+
+from stereonav.pipeline.collect import StopSignalled
 
 POLL_SECONDS = 0.5
 """How often the parent looks for a stop signal while it waits for the next record."""
@@ -27,12 +28,8 @@ POLL_SECONDS = 0.5
 _WORKER: dict[str, Any] = {}
 
 
-class EvaluationInterrupted(KeyboardInterrupt):
+class EvaluationInterrupted(StopSignalled):
     """Evaluation stopped by Ctrl-C or SIGTERM: the records written stay, the episodes in flight are dropped."""
-
-    def __init__(self, signum: int) -> None:
-        super().__init__(f"stopped by {signal.Signals(signum).name}")
-        self.signum = int(signum)
 
 
 def eval_episode_task(agent_args: dict, camera: dict, end_on_collision: bool, max_steps: int, scene: str,
