@@ -116,6 +116,10 @@ class TrainConfig:
     """Show a tqdm progress bar per epoch (on rank 0 only)."""
     keep_stage_checkpoints: bool = True
     """Keep the weights at the end of each stage (``checkpoints/stage-<name>.pt``)."""
+    frozen_cache_gib: float = 4.0
+    """Memory (GiB) for keeping a frozen network's output per training frame: a depth baseline's
+    depth images in its ``policy`` stage, computed once instead of every epoch (0 = recompute;
+    off while ``photometric_augmentation`` changes the images). docs/training.md."""
     stage_overrides: dict = field(default_factory=dict)
     """Optimisation fields that differ in one stage, ``{stage: {field: value}}`` (only
     ``STAGE_FIELDS``; epochs are each stage's own fields). The ``ours`` recipe gives SNN's policy
@@ -124,6 +128,8 @@ class TrainConfig:
     def __post_init__(self) -> None:
         from stereonav.methods.spec import STAGE_NAMES
 
+        if self.frozen_cache_gib < 0:
+            raise ValueError(f"frozen_cache_gib must be ≥ 0, got {self.frozen_cache_gib}")
         if not 0 <= self.photometric_augmentation < 1:
             raise ValueError(f"photometric_augmentation must be in [0, 1), got {self.photometric_augmentation}")
         for stage, fields in self.stage_overrides.items():

@@ -415,6 +415,7 @@ def _set_stage_up(raw_model: nn.Module, stage: Stage, si: int, datasets: Dataset
                   dist: DistInfo, set_stage: Callable[[nn.Module, str], None]) -> _StageSetup:
     """The model's mode, the stage's data, a fresh optimiser and the DDP wrapper."""
     set_stage(raw_model, stage.name)
+    _cache_frozen_outputs(raw_model, cfg)
     train_full, val_ds = datasets(stage)
     val_ds = _strided(val_ds, cfg.val_frame_stride)  # a fixed subset: epochs stay comparable
     if _size(train_full) < max(1, cfg.frame_stride):
@@ -429,6 +430,16 @@ def _set_stage_up(raw_model: nn.Module, stage: Stage, si: int, datasets: Dataset
         model = DDP(raw_model, device_ids=[dist.device.index] if dist.device.type == "cuda" else None,
                     find_unused_parameters=True)
     return _StageSetup(train_full, val_loader, optimizer, model, cfg.seed + 1000 * si)
+
+
+def _cache_frozen_outputs(model: nn.Module, cfg: TrainConfig | None) -> None:
+    """Turn on (or, with ``cfg`` None, off) the model's cache of its frozen part's outputs, if it has one
+    (a depth baseline's policy stage): ``TrainConfig.frozen_cache_gib``; off under photometric augmentation,
+    where no two epochs see the same images."""
+    fn = getattr(model, "cache_frozen_outputs", None)
+    if not callable(fn):
+        return
+    fn(0 if cfg is None or cfg.photometric_augmentation > 0 else int(cfg.frozen_cache_gib * 2**30))
 
 
 def _train_epoch(raw_model: nn.Module, setup: _StageSetup, stage: Stage, si: int, epoch: int, global_epoch: int,
@@ -574,6 +585,7 @@ def fit(
             plot_curves(history, paths.curves, title=title)
         barrier(dist)
 
+    _cache_frozen_outputs(raw_model, None)  # the trained model leaves with no memo of its frames
     finished = not stopped
     if dist.is_main:
         if finished:

@@ -4,7 +4,8 @@
 * ``stereo-depth``: the stereo pair → MobileStereoNet-3D disparity → depth ``fx·B / d``.
 
 The ResNet sees ``2·clip(depth, 0, max_depth)/max_depth − 1``. In the ``policy`` stage the depth
-network is frozen (eval mode, no gradients), as the paper uses a trained depth model.
+network is frozen (eval mode, no gradients), as the paper uses a trained depth model; the trainer
+may then let the model keep each frame's depth (:meth:`DepthBaselineModel.cache_frozen_outputs`).
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
-from stereonav.constants import LEFT
+from stereonav.constants import LEFT, RIGHT
 from stereonav.perception.monodepth.modeling import MonoDepthNet, log_depth_l1, valid_depth_mask
 from stereonav.perception.msnet3d.configuration import MSNet3DConfig
 from stereonav.perception.msnet3d.modeling import MSNet3D, disparity_loss
@@ -20,22 +21,44 @@ from stereonav.perception.resnet import ResNetEncoder
 from stereonav.perception.voxelize import depth_to_voxels
 from stereonav.policy.base import NavModel
 from stereonav.policy.depth.configuration import DepthBaselineConfig, MonoDepthConfig, StereoDepthConfig
+from stereonav.policy.frozen_cache import FrozenOutputCache
 
 
 class DepthBaselineModel(NavModel):
     config_class = DepthBaselineConfig
     config: DepthBaselineConfig
 
+    depth_inputs: tuple[str, ...] = (LEFT,)
+    """The batch keys the depth network reads."""
+
     def __init__(self, config: DepthBaselineConfig, depth_net: torch.nn.Module, pretrained: bool = True):
         super().__init__(config)
         self.depth_net = depth_net
         self.encoder = ResNetEncoder(1, 256, config.resnet_weights if pretrained else None)
+        self.depth_cache: FrozenOutputCache | None = None
 
     def train(self, mode: bool = True):
         super().train(mode)
         if self.config.stage == "policy":
             self.depth_net.eval()  # frozen: running BN statistics, no dropout
         return self
+
+    def set_stage(self, stage: str) -> DepthBaselineModel:
+        self.depth_cache = None  # the depth network may train again
+        super().set_stage(stage)
+        return self
+
+    def _load_from_state_dict(self, *args, **kwargs):
+        self.depth_cache = None  # new weights, new depths
+        super()._load_from_state_dict(*args, **kwargs)
+
+    def cache_frozen_outputs(self, max_bytes: int) -> bool:
+        """Keep each frame's predicted depth, up to ``max_bytes``, while the stage freezes the depth
+        network (the ``policy`` stage); ``0`` drops the cache. True if the cache is on."""
+        self.depth_cache = None
+        if max_bytes > 0 and self.config.stage == "policy":
+            self.depth_cache = FrozenOutputCache(self.depth_inputs, max_bytes)
+        return self.depth_cache is not None
 
     # -- depth -------------------------------------------------------------------------------
     def predict_depth(self, batch: dict) -> torch.Tensor:
@@ -50,10 +73,16 @@ class DepthBaselineModel(NavModel):
         return (2.0 * d.clamp(0.0, self.config.max_depth) / self.config.max_depth - 1.0).unsqueeze(1)
 
     # -- contract ------------------------------------------------------------------------------
+    def frozen_depth(self, batch: dict) -> torch.Tensor:
+        """(B, H, W) :meth:`predict_depth` of the frozen depth network, from the cache where it has the frame."""
+        with torch.no_grad():
+            if self.depth_cache is None:
+                return self.predict_depth(batch)
+            return self.depth_cache(batch, self.predict_depth, self._device())
+
     def obstacle_features(self, batch: dict) -> torch.Tensor:
-        if self.config.stage == "policy" and self.training:
-            with torch.no_grad():
-                depth = self.predict_depth(batch)
+        if self.config.stage == "policy" and (self.training or self.depth_cache is not None):
+            depth = self.frozen_depth(batch)
         else:
             depth = self.predict_depth(batch)
         return self.encoder(self.depth_image(depth))
@@ -115,6 +144,7 @@ class StereoDepthModel(DepthBaselineModel):
     config_class = StereoDepthConfig
     config: StereoDepthConfig
     depth_net: MSNet3D
+    depth_inputs = (LEFT, RIGHT)
 
     def __init__(self, config: StereoDepthConfig | None = None, pretrained: bool = True):
         config = config or StereoDepthConfig()
