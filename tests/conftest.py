@@ -13,3 +13,18 @@ try:  # noqa: SIM105
     import torch._dynamo  # noqa: F401
 except Exception:  # pragma: no cover - torch without dynamo
     pass
+
+
+import pytest  # noqa: E402
+
+
+@pytest.fixture
+def one_thread():
+    """One intra-op thread for the test: on the shared 2-core machine two OpenMP threads stall each
+    other (5-10× slower)."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)

@@ -16,13 +16,7 @@ from stereonav.train.trainer import _cache_frozen_outputs, fit
 
 TINY = CameraSpec(64, 36)
 
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def images(n: int, seed: int) -> torch.Tensor:

@@ -20,14 +20,7 @@ from stereonav.train import plan_stages
 from stereonav.train.stages import Stage
 from stereonav.train.trainer import STATE_FORMAT, fit, load_train_state
 
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """One intra-op thread: on the shared 2-core machine two OpenMP threads stall each other (5-10× slower)."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 # ------------------------------------------------------------------ stand-ins

@@ -19,18 +19,8 @@ def _models_available() -> str | None:
     return None
 
 
-pytestmark = pytest.mark.skipif(_models_available() is not None, reason=str(_models_available()))
-
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """One intra-op thread: on the shared 2-core machine two OpenMP threads stall each other (5-10× slower)."""
-    import torch
-
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = [pytest.mark.skipif(_models_available() is not None, reason=str(_models_available())),
+              pytest.mark.usefixtures("one_thread")]
 
 
 @pytest.fixture(scope="module")
