@@ -7,15 +7,14 @@ first is harmless. So the suite imports it up front when it is installed.
 
 import os
 
+import pytest
+
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 try:  # noqa: SIM105
     import torch._dynamo  # noqa: F401
 except Exception:  # pragma: no cover - torch without dynamo
     pass
-
-
-import pytest  # noqa: E402
 
 
 @pytest.fixture

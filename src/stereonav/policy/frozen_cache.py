@@ -61,23 +61,16 @@ class FrozenOutputCache:
         missing = [i for i, r in enumerate(rows) if r is None]
         self.hits += len(rows) - len(missing)
         self.misses += len(missing)
-        if not missing:
-            return torch.stack([r for r in rows if r is not None]).to(device)
-        sub = {k: _take(v, missing, len(rows)) for k, v in batch.items()}
-        fresh = fn(sub)  # (len(missing), ...)
-        for j, i in enumerate(missing):
-            row = fresh[j].detach().to("cpu", copy=True)
-            rows[i] = row
-            size = row.numel() * row.element_size()
-            if self.nbytes + size <= self.max_bytes:
-                self._rows[digests[i]] = row
-                self.nbytes += size
+        if missing:
+            fresh = fn({k: _take(v, missing, len(rows)) for k, v in batch.items()})  # (len(missing), ...)
+            for j, i in enumerate(missing):
+                row = fresh[j].detach().to("cpu", copy=True)
+                rows[i] = row
+                size = row.numel() * row.element_size()
+                if self.nbytes + size <= self.max_bytes:
+                    self._rows[digests[i]] = row
+                    self.nbytes += size
         return torch.stack([r for r in rows if r is not None]).to(device)
-
-    def clear(self) -> None:
-        self._rows.clear()
-        self.nbytes = 0
-        self.hits = self.misses = 0
 
 
 def _take(value, index: list[int], batch_size: int):

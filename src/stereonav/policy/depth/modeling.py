@@ -81,10 +81,7 @@ class DepthBaselineModel(NavModel):
             return self.depth_cache(batch, self.predict_depth, self._device())
 
     def obstacle_features(self, batch: dict) -> torch.Tensor:
-        if self.config.stage == "policy" and (self.training or self.depth_cache is not None):
-            depth = self.frozen_depth(batch)
-        else:
-            depth = self.predict_depth(batch)
+        depth = self.frozen_depth(batch) if self.config.stage == "policy" else self.predict_depth(batch)
         return self.encoder(self.depth_image(depth))
 
     def perceive(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor | None]:
