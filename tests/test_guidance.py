@@ -460,8 +460,10 @@ class _TwoMapRig:
     def own_voxels(self, obs) -> np.ndarray:
         return (self.probabilities(obs) > self.options["occupancy_threshold"]).astype(np.uint8)
 
-    def drive(self, steps: int, check) -> None:
-        """``steps`` steps of a fixed command; ``check(obs, info)`` after the agent acted on each."""
+    def drive(self, steps: int, check, second=None) -> None:
+        """``steps`` steps of a fixed command; ``check(obs, info)`` after the agent acted on each.
+        ``second``: the separate guide whose map the agent's second one must equal (default SGBM's)."""
+        second = self.sgbm if second is None else second
         try:
             obs, info = self.env.reset(options=_first_episode())
             for guide in (self.agent, self.sgbm, self.own):
@@ -469,7 +471,7 @@ class _TwoMapRig:
             for _ in range(steps):
                 self.agent.act(obs, info)
                 check(obs, info)
-                assert np.array_equal(self.agent._second.map.hits, self.sgbm.map.hits)
+                assert np.array_equal(self.agent._second.map.hits, second.map.hits)
                 assert np.array_equal(self.agent._guide.map.hits, self.own.map.hits)
                 obs, _, terminated, truncated, info = self.env.step(np.array([0.3, 0.4], dtype=np.float32))
         finally:
@@ -500,6 +502,52 @@ def test_an_sgbm_fallback_guide_follows_sgbm_s_path_only_where_its_own_map_has_n
     rig.drive(3, check)
     assert rig.sgbm.map.hits.sum() > 0 and rig.own.map.hits.sum() > 0
     assert not np.allclose(last["sgbm"], last["own"])  # the two maps lead to different waypoints
+
+
+@pytest.mark.parametrize("own_has_path", [True, False])
+def test_a_strict_fallback_guide_follows_its_stricter_map_s_path_only_where_the_own_map_has_none(own_has_path):
+    """guide_voxels="strict-fallback": two maps of the agent's own voxels, at the guide's threshold and
+    at a stricter one, fused every step; the waypoint is the first's unless A* finds none on it."""
+    from dataclasses import replace
+
+    from stereonav.constants import STRICT_FALLBACK_THRESHOLD
+    from stereonav.expert.guidance import make_path_guide
+
+    rig = _TwoMapRig("strict-fallback")
+    agent = rig.agent
+    assert agent._second.config.occupancy_threshold == STRICT_FALLBACK_THRESHOLD
+    # the untrained head's probabilities sit near 0.5: a stricter cut at their 80th percentile, so
+    # that the second map holds some cells and fewer than the own one
+    first = rig.probabilities(rig.env.reset(options=_first_episode())[0])
+    strict = float(np.quantile(first, 0.8))
+    agent._second.config = replace(agent._second.config, occupancy_threshold=strict)
+    reference = make_path_guide(None, "snn", rig.own.camera, rig.grid, overrides={**rig.options,
+                                                                                  "occupancy_threshold": strict})
+    guide = agent._guide
+    if not own_has_path:
+        replan = guide._maybe_replan
+
+        def no_path(*args):
+            replan(*args)
+            guide.path = None  # as when A* finds none on the own map
+
+        guide._maybe_replan = no_path
+    last: dict[str, np.ndarray] = {}
+    reference.reset(rig.env.reset(options=_first_episode())[1])
+
+    def check(obs, info):
+        last["strict"] = reference.waypoint(obs, info, voxels=(rig.probabilities(obs) > strict).astype(np.uint8))
+        last["own"] = rig.own.waypoint(obs, info, voxels=rig.own_voxels(obs))
+        np.testing.assert_allclose(rig.waypoints[-1], last["own" if own_has_path else "strict"])
+        assert np.array_equal(agent._second.map.hits, reference.map.hits)
+
+    rig.drive(3, check, second=reference)
+    assert 0 < reference.map.hits.sum() < rig.own.map.hits.sum()
+    with pytest.raises(ValueError, match="predicts none"):
+        from stereonav.policy.agent import LearnedAgent
+        from stereonav.policy.factory import build_model
+
+        LearnedAgent(build_model("gt-grid", guidance="waypoint"), guide_voxels="strict-fallback")
 
 
 def test_a_map_agreement_guide_plans_on_the_cells_both_fused_maps_hold():

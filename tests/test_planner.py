@@ -166,6 +166,28 @@ def test_a_soft_plan_crosses_the_thinnest_obstacle_when_no_path_is_free():
         PlannerConfig(soft_plan_penalty=0.0)
 
 
+def test_toward_goal_ends_at_the_reachable_point_nearest_a_walled_off_goal():
+    # a full wall at x = 3.0 (cells 60-61, faces at 3.0 and 3.1): the goal behind it cannot be reached;
+    # inflated by 0.18 m the wall blocks x > 2.82, so the free cell nearest (5, 1) is the last column
+    # before it, at the goal's height (1.01: inside the cell row 1.00-1.05)
+    occ = room(wall_x=3.0)
+    start, goal = np.array([1.0, 1.0]), np.array([5.0, 1.01])
+    assert P.plan_on_map(occ, start, goal, radius=0.18) is None
+    path = P.plan_on_map(occ, start, goal, radius=0.18, toward_goal=True)
+    assert path is not None
+    np.testing.assert_allclose(path[0], start)
+    np.testing.assert_allclose(path[-1], [2.775, 1.025], atol=1e-9)  # the centre of that cell
+    blocked = inflate(occ, 0.18)
+    assert all(line_of_sight(blocked, a, b) for a, b in zip(path[:-1], path[1:]))
+    # a goal that can be reached is planned to as before
+    np.testing.assert_allclose(P.plan_on_map(occ, start, [2.0, 3.0], radius=0.18, toward_goal=True)[-1], [2.0, 3.0])
+    # already as near as the free space allows: the robot's own position, twice
+    here = np.array([2.775, 1.025])
+    np.testing.assert_allclose(P.path_toward(blocked, here, goal), [here, here])
+    with pytest.raises(ValueError, match="free start"):
+        P.path_toward(blocked, [3.05, 1.0], goal)
+
+
 def test_a_start_inside_the_inflation_is_snapped_onto_free_space():
     occ = room()
     start = np.array([0.2, 2.0])  # 0.1 m from the wall's face: inside the 0.18 m inflation

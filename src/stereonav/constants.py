@@ -35,8 +35,13 @@ GUIDANCES = ("none", "waypoint")
 # perception costs the guide), OpenCV SGBM's from the same stereo pair (a hybrid: no learning in
 # the map), or the agent's own and SGBM's together (hybrids, docs/models.md): per frame only the voxels
 # both hold (agree), two fused maps and A* on the cells both hold (agree-map), or two fused maps and
-# SGBM's path only while the own map has none (sgbm-fallback). eval --guide-voxels.
-GUIDE_VOXELS = ("own", "ground-truth", "sgbm", "agree", "agree-map", "sgbm-fallback")
+# SGBM's path only while the own map has none (sgbm-fallback); or, with no SGBM, a second map of the
+# agent's own voxels at the stricter STRICT_FALLBACK_THRESHOLD whose path leads only while the own
+# map has none (strict-fallback). eval --guide-voxels.
+GUIDE_VOXELS = ("own", "ground-truth", "sgbm", "agree", "agree-map", "sgbm-fallback", "strict-fallback")
+# The probability above which strict-fallback's second map holds a predicted voxel (the own map: the
+# guide's occupancy_threshold, 0.5); 0.7 was the best single threshold in new scenes (docs/models.md).
+STRICT_FALLBACK_THRESHOLD = 0.7
 # Those a guide can map off the simulator (every one but the ground truth): demo and benchmark choices.
 DEPLOYABLE_GUIDE_VOXELS = tuple(g for g in GUIDE_VOXELS if g != "ground-truth")
 # The formats `stereonav export` writes (which methods it can export: MethodSpec.exportable).

@@ -58,7 +58,8 @@ def configure(p: argparse.ArgumentParser) -> None:
                         "costs the guide; docs/models.md), sgbm = OpenCV SGBM on the same stereo pair (a hybrid), "
                         "agree = only the predicted voxels that SGBM also holds, agree-map = A* on the cells both the own "
                         "and an SGBM map hold, sgbm-fallback = the own map's path, "
-                        "a second SGBM map's where the own map has none")
+                        "a second SGBM map's where the own map has none, strict-fallback = the same with a second "
+                        "map of the agent's own voxels above 0.7 instead of SGBM's (no SGBM)")
     p.add_argument("--map-option", type=key_value, action="append", default=[], metavar="KEY=VALUE",
                    help="the planner, and waypoint-guided learned agents' guides: a field of the odometry-fused "
                         "map and A* over the defaults for the voxels mapped (e.g. occupancy_threshold=0.7, "

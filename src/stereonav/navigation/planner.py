@@ -230,7 +230,8 @@ def snap_to_free(blocked: OccupancyMap, xy, max_distance: float) -> np.ndarray |
 
 
 def plan_on_map(occ: OccupancyMap, start_xy, goal_xy, radius: float, margins=(0.0,),
-                snap_distance: float = 0.3, soft_penalty: float | None = None) -> np.ndarray | None:
+                snap_distance: float = 0.3, soft_penalty: float | None = None,
+                toward_goal: bool = False) -> np.ndarray | None:
     """A* path (N, 2) on ``occ`` inflated by ``radius + margin``, trying each margin in turn; None if none.
 
     The same planner as :func:`stereonav.navigation.geodesic.plan_path` (8-connected A*, no corner
@@ -242,6 +243,10 @@ def plan_on_map(occ: OccupancyMap, start_xy, goal_xy, radius: float, margins=(0.
     (:func:`~stereonav.navigation.geodesic.clearance_weights` at ``radius + min(margins)``): a cell
     costs up to ``1 + soft_penalty`` free ones the closer it is to an obstacle, so the path goes
     where the obstacles leave the most room.
+
+    ``toward_goal``: when no margin (and no soft path) reaches the goal, instead of None the path at
+    the smallest margin to the reachable free cell nearest the goal (:func:`path_toward`); it ends
+    there, short of the goal.
     """
     start = np.asarray(start_xy, dtype=np.float64)[:2]
     goal = np.asarray(goal_xy, dtype=np.float64)[:2]
@@ -268,7 +273,40 @@ def plan_on_map(occ: OccupancyMap, start_xy, goal_xy, radius: float, margins=(0.
         if found is not None:
             # no string pulling: its line-of-sight test would refuse every segment through the obstacles
             return np.concatenate([start[None], occ.cell_to_world(found[1][1:-1]), goal[None]])
+    if toward_goal:
+        blocked = inflate(occ, radius + min(margins))
+        s = snap_to_free(blocked, start, snap_distance)
+        if s is not None:
+            return path_toward(blocked, s, goal)
     return None
+
+
+def path_toward(blocked: OccupancyMap, start_xy, goal_xy) -> np.ndarray:
+    """(N, 2) path on the free cells of ``blocked`` from ``start_xy`` (free) to the cell reachable from
+    it whose centre is nearest ``goal_xy``: a navigation stack's "closest reachable point" when the
+    goal itself cannot be reached. ``[start, start]`` when no reachable cell is nearer than the start's.
+
+    Reachable = 4-connected to the start's cell: with A*'s rule of no corner cutting a diagonal step
+    needs both side cells free, so the 8-connected moves reach exactly the 4-connected component.
+    """
+    from scipy.ndimage import label
+
+    start = np.asarray(start_xy, dtype=np.float64)[:2]
+    goal = np.asarray(goal_xy, dtype=np.float64)[:2]
+    s_rc = blocked.world_to_cell(start)
+    labels, _ = label(~blocked.grid)  # 4-connected components of the free cells
+    component = labels[s_rc[0], s_rc[1]]
+    if component == 0:
+        raise ValueError(f"path_toward needs a free start; {start.tolist()} is blocked or off the map")
+    cells = np.argwhere(labels == component)  # (K, 2) (row, col)
+    d = np.hypot(*(blocked.cell_to_world(cells) - goal).T)
+    best = cells[int(np.argmin(d))]
+    if (best == s_rc).all() or float(d.min()) >= math.hypot(*(start - goal)):
+        return np.stack([start, start])
+    found = astar_cells(~blocked.grid, s_rc, best)
+    assert found is not None  # same component
+    raw = np.concatenate([start[None], blocked.cell_to_world(found[1])])
+    return smooth_path(blocked, raw)
 
 
 def path_blocked(blocked: OccupancyMap, path: np.ndarray, from_index: int = 0) -> bool:

@@ -76,6 +76,11 @@ class PlannerConfig:
     """When A* finds no path at any margin: None = no path (the planner waits, a guide points at the
     goal); a number = the path crossing the fewest blocked cells, each costing ``1 + soft_plan_penalty``
     free ones (:func:`~stereonav.navigation.planner.plan_on_map`), the way through over-drawn obstacles."""
+    toward_goal_when_no_path: bool = False
+    """When A* finds no path to the goal at any margin (and no soft path): True = the path to the
+    reachable free cell nearest the goal (:func:`~stereonav.navigation.planner.path_toward`, a
+    navigation stack's "closest reachable point"); the periodic replan tries the goal again. For a
+    guide, instead of the straight line to the goal through the obstacles that close the way."""
     clear_when_no_path: bool = False
     """A recovery of the planner and of a waypoint guide (a navigation stack's "clear costmap"): when
     A* finds no path, forget the fused map, keep only the current frame and plan again on it;
@@ -316,7 +321,7 @@ class PlannerAgent:
             need = lateral > cfg.replan_distance or (not self.soft_path and self._path_blocked(plan_map))
         if need:
             self.path = P.plan_on_map(plan_map, pose[:2], goal, cfg.robot.radius, cfg.plan_margins,
-                                      cfg.snap_distance, cfg.soft_plan_penalty)
+                                      cfg.snap_distance, cfg.soft_plan_penalty, cfg.toward_goal_when_no_path)
             # only the soft fallback returns a path through blocked cells
             self.soft_path = cfg.soft_plan_penalty is not None and self.path is not None and self._path_blocked(plan_map)
             self._since_plan = 0

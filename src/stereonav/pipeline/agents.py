@@ -54,7 +54,7 @@ def make_agent(method: str, checkpoint: str | Path | None = None, camera: Camera
     ``guide_voxels``: what a waypoint-guided learned agent's guide maps
     (:data:`~stereonav.constants.GUIDE_VOXELS`): ``"ground-truth"`` the environment's voxels (an
     oracle ablation), ``"sgbm"`` SGBM's, ``"agree"``, ``"agree-map"`` and ``"sgbm-fallback"`` its
-    own together with SGBM's.
+    own together with SGBM's, ``"strict-fallback"`` its own at two thresholds.
 
     ``map_options``: :class:`~stereonav.navigation.planner_agent.PlannerConfig` fields (its
     ``occupancy_threshold``, ``miss_weight``, ...) of the map and A* of the planner, or of a

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 import torch
 
-from stereonav.constants import GOAL, GUIDE_VOXELS, LEFT, RIGHT, VOXELS, WAYPOINT
+from stereonav.constants import GOAL, GUIDE_VOXELS, LEFT, RIGHT, STRICT_FALLBACK_THRESHOLD, VOXELS, WAYPOINT
 from stereonav.cpu import has_amx_bf16
 from stereonav.geometry.camera import CameraSpec
 from stereonav.geometry.grid import GridSpec
@@ -47,6 +47,13 @@ def _make_guide(method: str, cfg, camera: CameraSpec, grid: GridSpec, odometry_n
     if not get_method(method).ground_truth_grid and cfg.policy_grid != grid.n:
         raise ValueError(f"waypoint guidance maps the predicted {grid.n}³ voxels; this model's policy reads "
                          f"{cfg.policy_grid}³ (use policy_grid={grid.n})")
+    if guide_voxels == "strict-fallback":
+        if get_method(method).ground_truth_grid:
+            raise ValueError(f"a strict-fallback guide maps predicted voxels at a stricter threshold; {method!r} "
+                             "predicts none")
+        # the agent's own voxels at the stricter threshold (LearnedAgent._waypoint thresholds them)
+        return make_path_guide(None, guide, camera, grid, odometry_noise=odometry_noise,
+                               overrides={**(overrides or {}), "occupancy_threshold": STRICT_FALLBACK_THRESHOLD})
     if guide_voxels == "agree":
         if get_method(method).ground_truth_grid:
             raise ValueError(f"an agreement guide maps predicted voxels that SGBM confirms; {method!r} predicts none")
@@ -124,13 +131,15 @@ class LearnedAgent:
                              f"({', '.join(sorted(guide_options))})")
         self._guide: PathGuide | None = None
         self._second: PathGuide | None = None
-        """SGBM's map beside the own one (``agree-map``, ``sgbm-fallback``)."""
+        """The map beside the own one: SGBM's (``agree-map``, ``sgbm-fallback``) or the own voxels' at the
+        stricter threshold (``strict-fallback``)."""
         if self.guidance == "waypoint":
-            two_maps = guide_voxels in ("agree-map", "sgbm-fallback")
+            two_maps = guide_voxels in ("agree-map", "sgbm-fallback", "strict-fallback")
             own = "own" if two_maps else guide_voxels
             self._guide = _make_guide(self.method, cfg, camera, grid, odometry_noise, own, guide_options)
             if two_maps:
-                self._second = _make_guide(self.method, cfg, camera, grid, odometry_noise, "sgbm", guide_options)
+                second = "strict-fallback" if guide_voxels == "strict-fallback" else "sgbm"
+                self._second = _make_guide(self.method, cfg, camera, grid, odometry_noise, second, guide_options)
         if bf16 is None:
             bf16 = self.spec.bf16 and has_amx_bf16()
         self.bf16 = bool(bf16)
@@ -181,10 +190,15 @@ class LearnedAgent:
             # A* avoids the cells both fused maps hold: a phantom one map keeps, the other clears.
             self._second.update(obs, info)
             return self._guide.waypoint(obs, info, voxels=grid, confirm=self._second)
-        # sgbm-fallback: both maps are fused and replanned every step; SGBM's path leads only while the
-        # own map has none (its phantom obstacles close the way more often than SGBM's do, docs/models.md).
+        # sgbm-fallback / strict-fallback: both maps are fused and replanned every step; the second's path
+        # leads only while the own map has none (the own map's phantoms close the way, docs/models.md).
         own = self._guide.plan_step(obs, info, voxels=grid)
-        second = self._second.plan_step(obs, info)
+        if self.guide_voxels == "strict-fallback":
+            assert voxels is not None  # _make_guide refused a method that predicts none
+            strict = (voxels[0].float() > self._second.config.occupancy_threshold).to(torch.uint8).cpu().numpy()
+            second = self._second.plan_step(obs, info, voxels=strict)
+        else:
+            second = self._second.plan_step(obs, info)
         if self._guide.path is None and self._second.path is not None:
             return self._second.aim(*second)
         return self._guide.aim(*own)
