@@ -453,6 +453,17 @@ class _TwoMapRig:
         self.sgbm = make_path_guide(SGBMVoxels(cam, grid), "sgbm", cam, grid, overrides=self.options)
         self.own = make_path_guide(None, "snn", cam, grid, overrides=self.options)
 
+    def own_map_finds_no_path(self) -> None:
+        """From now on the agent's own map's A* finds no path (its path is dropped after each replan)."""
+        guide = self.agent._guide
+        replan = guide._maybe_replan
+
+        def no_path(*args):
+            replan(*args)
+            guide.path = None  # as when A* finds none on the own map
+
+        guide._maybe_replan = no_path
+
     def probabilities(self, obs) -> np.ndarray:
         with torch.inference_mode():
             return self.model.predict_voxels(self._probe.batch(obs))[self.grid.n][0].float().numpy()
@@ -483,15 +494,8 @@ def test_an_sgbm_fallback_guide_follows_sgbm_s_path_only_where_its_own_map_has_n
     """guide_voxels="sgbm-fallback": two maps, the agent's own and SGBM's, fused every step; the
     waypoint is the own map's unless A* finds no path on it (forced here), then SGBM's map's."""
     rig = _TwoMapRig("sgbm-fallback")
-    guide = rig.agent._guide
     if not own_has_path:
-        replan = guide._maybe_replan
-
-        def no_path(*args):
-            replan(*args)
-            guide.path = None  # as when A* finds none on the own map
-
-        guide._maybe_replan = no_path
+        rig.own_map_finds_no_path()
     last: dict[str, np.ndarray] = {}
 
     def check(obs, info):
@@ -523,15 +527,8 @@ def test_a_strict_fallback_guide_follows_its_stricter_map_s_path_only_where_the_
     agent._second.config = replace(agent._second.config, occupancy_threshold=strict)
     reference = make_path_guide(None, "snn", rig.own.camera, rig.grid, overrides={**rig.options,
                                                                                   "occupancy_threshold": strict})
-    guide = agent._guide
     if not own_has_path:
-        replan = guide._maybe_replan
-
-        def no_path(*args):
-            replan(*args)
-            guide.path = None  # as when A* finds none on the own map
-
-        guide._maybe_replan = no_path
+        rig.own_map_finds_no_path()
     last: dict[str, np.ndarray] = {}
     reference.reset(rig.env.reset(options=_first_episode())[1])
 
