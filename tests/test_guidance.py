@@ -545,6 +545,9 @@ def test_a_strict_fallback_guide_follows_its_stricter_map_s_path_only_where_the_
         from stereonav.policy.factory import build_model
 
         LearnedAgent(build_model("gt-grid", guidance="waypoint"), guide_voxels="strict-fallback")
+    with pytest.raises(ValueError, match="must be below it"):
+        LearnedAgent(rig.model, rig.own.camera, rig.grid, guide_voxels="strict-fallback", optimize=False, bf16=False,
+                     guide_options={"occupancy_threshold": 0.8})
 
 
 def test_a_map_agreement_guide_plans_on_the_cells_both_fused_maps_hold():

@@ -32,6 +32,7 @@ if TYPE_CHECKING:
 def _make_guide(method: str, cfg, camera: CameraSpec, grid: GridSpec, odometry_noise=None,
                 guide_voxels: str = "own", overrides: dict | None = None):
     from stereonav.expert.guidance import make_path_guide
+    from stereonav.navigation.planner_agent import planner_config
 
     guide = get_method(method).guide
     if guide is None:
@@ -51,6 +52,10 @@ def _make_guide(method: str, cfg, camera: CameraSpec, grid: GridSpec, odometry_n
         if get_method(method).ground_truth_grid:
             raise ValueError(f"a strict-fallback guide maps predicted voxels at a stricter threshold; {method!r} "
                              "predicts none")
+        own = float((overrides or {}).get("occupancy_threshold", planner_config(guide).occupancy_threshold))
+        if own >= STRICT_FALLBACK_THRESHOLD:
+            raise ValueError(f"strict-fallback's second map holds voxels above {STRICT_FALLBACK_THRESHOLD}; the own "
+                             f"map's occupancy_threshold ({own}) must be below it")
         # the agent's own voxels at the stricter threshold (LearnedAgent._waypoint thresholds them)
         return make_path_guide(None, guide, camera, grid, odometry_noise=odometry_noise,
                                overrides={**(overrides or {}), "occupancy_threshold": STRICT_FALLBACK_THRESHOLD})
