@@ -100,8 +100,6 @@ def diagnose(agent, env: PointNavEnv, episode) -> dict:
               "ended_without_path": bool(ended_without_path and not info["success"]),
               "replans_without_path_closed_by": closed_by}
     if not info["success"]:
-        guide = agent._guide
-        world = env.occupancy_map
         centres = world.cell_to_world(np.argwhere(world.grid))  # (N, 2) centres of the true obstacle cells
         pose = np.asarray(info["pose"], dtype=np.float64)
         near = centres[np.hypot(*(centres - pose[:2]).T) < RobotSpec().radius + NEAR]

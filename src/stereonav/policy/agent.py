@@ -32,7 +32,6 @@ if TYPE_CHECKING:
 def _make_guide(method: str, cfg, camera: CameraSpec, grid: GridSpec, odometry_noise=None,
                 guide_voxels: str = "own", overrides: dict | None = None):
     from stereonav.expert.guidance import make_path_guide
-    from stereonav.navigation.planner_agent import planner_config
 
     guide = get_method(method).guide
     if guide is None:
@@ -52,10 +51,6 @@ def _make_guide(method: str, cfg, camera: CameraSpec, grid: GridSpec, odometry_n
         if get_method(method).ground_truth_grid:
             raise ValueError(f"a strict-fallback guide maps predicted voxels at a stricter threshold; {method!r} "
                              "predicts none")
-        own = float((overrides or {}).get("occupancy_threshold", planner_config(guide).occupancy_threshold))
-        if own >= STRICT_FALLBACK_THRESHOLD:
-            raise ValueError(f"strict-fallback's second map holds voxels above {STRICT_FALLBACK_THRESHOLD}; the own "
-                             f"map's occupancy_threshold ({own}) must be below it")
         # the agent's own voxels at the stricter threshold (LearnedAgent._waypoint thresholds them)
         return make_path_guide(None, guide, camera, grid, odometry_noise=odometry_noise,
                                overrides={**(overrides or {}), "occupancy_threshold": STRICT_FALLBACK_THRESHOLD})
@@ -66,6 +61,11 @@ def _make_guide(method: str, cfg, camera: CameraSpec, grid: GridSpec, odometry_n
         return make_path_guide(SGBMVoxels(camera, grid), "sgbm", camera, grid, odometry_noise=odometry_noise,
                                overrides=overrides)
     return make_path_guide(None, guide, camera, grid, odometry_noise=odometry_noise, overrides=overrides)
+
+
+def _occupied(voxels: torch.Tensor, threshold: float) -> np.ndarray:
+    """(1, n, n, n) predicted probabilities → (n, n, n) uint8, 1 above ``threshold`` (what a guide maps)."""
+    return (voxels[0].float() > threshold).to(torch.uint8).cpu().numpy()
 
 
 class PolicyRunner(Protocol):
@@ -145,6 +145,11 @@ class LearnedAgent:
             if two_maps:
                 second = "strict-fallback" if guide_voxels == "strict-fallback" else "sgbm"
                 self._second = _make_guide(self.method, cfg, camera, grid, odometry_noise, second, guide_options)
+                own_threshold = self._guide.config.occupancy_threshold
+                if second == "strict-fallback" and own_threshold >= self._second.config.occupancy_threshold:
+                    raise ValueError(f"strict-fallback's second map holds voxels above "
+                                     f"{self._second.config.occupancy_threshold}; the own map's occupancy_threshold "
+                                     f"({own_threshold}) must be below it")
         if bf16 is None:
             bf16 = self.spec.bf16 and has_amx_bf16()
         self.bf16 = bool(bf16)
@@ -183,8 +188,7 @@ class LearnedAgent:
             grid = np.asarray(obs[VOXELS])  # this step's ground truth (the guide fuses it itself)
         else:
             assert voxels is not None  # _make_guide checked that the policy reads the full grid
-            threshold = self._guide.config.occupancy_threshold
-            grid = (voxels[0].float() > threshold).to(torch.uint8).cpu().numpy()
+            grid = _occupied(voxels, self._guide.config.occupancy_threshold)
         if self.guide_voxels == "agree":
             # Only the voxels both estimates hold: the two err in different places (docs/models.md).
             assert self._guide.perception is not None  # the agreement guide's perception is SGBM
@@ -200,8 +204,7 @@ class LearnedAgent:
         own = self._guide.plan_step(obs, info, voxels=grid)
         if self.guide_voxels == "strict-fallback":
             assert voxels is not None  # _make_guide refused a method that predicts none
-            strict = (voxels[0].float() > self._second.config.occupancy_threshold).to(torch.uint8).cpu().numpy()
-            second = self._second.plan_step(obs, info, voxels=strict)
+            second = self._second.plan_step(obs, info, voxels=_occupied(voxels, self._second.config.occupancy_threshold))
         else:
             second = self._second.plan_step(obs, info)
         if self._guide.path is None and self._second.path is not None:
