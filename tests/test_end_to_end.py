@@ -33,6 +33,13 @@ def test_smoke_reproduction(tmp_path):
             assert r["spl"] <= float(r["success"]) + 1e-9
             assert math.isfinite(r["path_length"])
 
+    # the report keeps every finished run's small files, so it holds what its tables came from
+    for run in ("snn", "gt-grid", "gt-grid-seed1", "sgbm"):
+        kept = report / "runs" / run
+        assert (kept / "episodes.jsonl").read_bytes() == (out / "eval" / run / "episodes.jsonl").read_bytes()
+        assert json.loads((kept / "config.json").read_text()) == json.loads((out / "train" / run / "config.json").read_text())
+        assert (kept / "metrics.jsonl").read_text().strip()
+
     # --seeds 0 1: the cheap runs again with seed 1, and their spread over seeds
     assert (out / "eval" / "gt-grid-seed1" / "episodes.jsonl").is_file() and not (out / "eval" / "snn-seed1").exists()
     seeds = json.loads((report / "seeds.json").read_text())

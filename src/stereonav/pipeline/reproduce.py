@@ -323,7 +323,33 @@ def _report(out: Path, preset, preset_name: str, runs, all_runs, finished: set[s
     seeds_path = write_seed_table(seed_table(out, seeded, preset.train.seed, finished), out / "report")
     if seeds_path is not None:
         paths["seeds"] = seeds_path
+    paths["runs"] = copy_run_records(out, finished)
     return paths
+
+
+RUN_RECORDS = {"train": ("config.json", "metrics.jsonl"), "eval": ("episodes.jsonl",)}
+"""The small files of each run that :func:`copy_run_records` keeps in the report, by stage folder."""
+
+
+def copy_run_records(out: Path, finished: set[str]) -> Path:
+    """``out/report/runs/<run>/``: every finished run's config, training curve and per-episode records.
+
+    They are kilobytes, where the run's checkpoints and the demonstrations are hundreds of
+    megabytes, so the report alone can be kept (committed, archived) and still holds what every
+    table in it was computed from; a later report over other runs can read these records back.
+    """
+    from stereonav.atomic import atomic_write
+
+    dest = out / "report" / "runs"
+    for stage, names in RUN_RECORDS.items():
+        for src_dir in sorted((out / stage).glob("*")) if (out / stage).is_dir() else ():
+            if f"{stage}:{src_dir.name}" not in finished:
+                continue
+            for name in names:
+                if (src_dir / name).is_file():
+                    with atomic_write(dest / src_dir.name / name, "wb") as fh:
+                        fh.write((src_dir / name).read_bytes())
+    return dest
 
 
 def _seeds_on_disk(out: Path) -> list[int]:
