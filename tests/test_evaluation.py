@@ -59,3 +59,26 @@ def test_procedural_scene_episodes_are_sampled_from_the_name(tmp_path):
     recs2 = evaluate(ExpertAgent, "expert", ["procedural:cafe:11"], 2, tmp_path / "q", resolution=RES, progress=False)
     assert [r["start"] for r in recs] == [r["start"] for r in recs2]
     assert all(r["success"] for r in recs)
+
+
+def test_a_second_evaluation_into_the_same_folder_is_refused_and_the_records_kept(tmp_path):
+    from stereonav.errors import StereoNavError
+    from stereonav.evaluation.runner import exclusive_records
+
+    out = tmp_path / "ev"
+    evaluate(ExpertAgent, "expert", ["apartment_3"], 1, out, resolution=RES, progress=False)
+    before = (out / EPISODES_FILE).read_bytes()
+    built = []
+
+    def agent():
+        built.append(1)
+        return ExpertAgent()
+
+    # as if another process were evaluating there: its resume would replace the file under us
+    with exclusive_records(out):
+        with pytest.raises(StereoNavError, match="another process is evaluating into"):
+            evaluate(agent, "expert", ["apartment_3"], 2, out, resolution=RES, progress=False)
+    assert (out / EPISODES_FILE).read_bytes() == before and not built
+    # once it is done, the evaluation resumes there
+    recs = evaluate(agent, "expert", ["apartment_3"], 2, out, resolution=RES, progress=False)
+    assert [r["episode_id"] for r in recs] == ["000", "001"] and built == [1]

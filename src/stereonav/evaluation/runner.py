@@ -16,7 +16,8 @@ from __future__ import annotations
 import json
 import os
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -63,6 +64,36 @@ def read_records(path: Path) -> list[dict]:
 
 def _rewrite_clean(path: Path, records: list[dict]) -> None:
     write_lines(path, (json.dumps(r) for r in records))
+
+
+LOCK_FILE = ".episodes.lock"
+
+
+@contextmanager
+def exclusive_records(out_dir: Path) -> Iterator[None]:
+    """Hold ``out_dir`` for one evaluation: a second process evaluating into it is refused.
+
+    Resuming rewrites ``episodes.jsonl`` cleaned of a torn line (:func:`open_records`), so a
+    process still appending to the old file would write its records into the replaced one and
+    lose them. The lock (``flock`` on ``out_dir/.episodes.lock``) ends with the evaluation or the
+    process, a crash included.
+    """
+    import fcntl
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with open(out_dir / LOCK_FILE, "a+") as fh:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            from stereonav.errors import StereoNavError
+
+            raise StereoNavError(f"another process is evaluating into {out_dir}; wait for it to finish "
+                                 "(it resumes there) or use another --out") from None
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
 
 
 def run_episode(env, agent: Agent, episode, record_trajectory: bool = True,
@@ -139,33 +170,34 @@ def evaluate(
 
     from stereonav.sim.world import World
 
-    path, records, done, rules = open_records(out_dir, end_on_collision, max_steps, episode_set)
-    agent = make_agent()
-    needs = set(agent.needs)
-    camera = eval_camera(agent, method, camera, resolution)
-    from stereonav.geometry.robot import RobotSpec
+    with exclusive_records(out_dir):
+        path, records, done, rules = open_records(out_dir, end_on_collision, max_steps, episode_set)
+        agent = make_agent()
+        needs = set(agent.needs)
+        camera = eval_camera(agent, method, camera, resolution)
+        from stereonav.geometry.robot import RobotSpec
 
-    world = World(camera, RobotSpec())
-    plan = plan_episodes(scenes, episodes_per_scene, episode_set, world, done)
-    bar = tqdm(total=len(plan), desc=f"eval {method}", unit="ep", disable=not progress, dynamic_ncols=True)
-    envs: dict[str, object] = {}
-    try:
-        with open(path, "a") as f:
-            for scene, ep in plan:
-                if scene not in envs:
-                    envs[scene] = make_eval_env(scene, camera, needs, end_on_collision, max_steps, world)
-                if on_episode is not None:
-                    on_episode(envs[scene], ep)
-                rec = run_episode(envs[scene], agent, ep, on_step=on_step, on_action=on_action)
-                append_record(f, finish_record(rec, method, rules))
-                records.append(rec)
-                sr = np.mean([r["success"] for r in records])
-                bar.set_postfix(scene=scene, SR=f"{sr:.2f}")
-                bar.update(1)
-    finally:
-        bar.close()
-        world.close()
-    return records
+        world = World(camera, RobotSpec())
+        plan = plan_episodes(scenes, episodes_per_scene, episode_set, world, done)
+        bar = tqdm(total=len(plan), desc=f"eval {method}", unit="ep", disable=not progress, dynamic_ncols=True)
+        envs: dict[str, object] = {}
+        try:
+            with open(path, "a") as f:
+                for scene, ep in plan:
+                    if scene not in envs:
+                        envs[scene] = make_eval_env(scene, camera, needs, end_on_collision, max_steps, world)
+                    if on_episode is not None:
+                        on_episode(envs[scene], ep)
+                    rec = run_episode(envs[scene], agent, ep, on_step=on_step, on_action=on_action)
+                    append_record(f, finish_record(rec, method, rules))
+                    records.append(rec)
+                    sr = np.mean([r["success"] for r in records])
+                    bar.set_postfix(scene=scene, SR=f"{sr:.2f}")
+                    bar.update(1)
+        finally:
+            bar.close()
+            world.close()
+        return records
 
 
 def open_records(out_dir: Path, end_on_collision: bool, max_steps: int,

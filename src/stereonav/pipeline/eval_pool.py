@@ -72,13 +72,14 @@ def evaluate_pool(agent_args: dict, method: str, scenes: list[str], episodes_per
     """:func:`~stereonav.evaluation.runner.evaluate` over ``workers`` processes; returns all records (old and new)."""
     from tqdm import tqdm
 
-    from stereonav.evaluation.runner import append_record, finish_record, open_plan
+    from stereonav.evaluation.runner import append_record, exclusive_records, finish_record, open_plan
     from stereonav.pipeline.collect import guarded_pool, stop_signals
 
-    path, records, rules, plan = open_plan(scenes, episodes_per_scene, out_dir, camera, end_on_collision, max_steps,
-                                           episode_set)
-    if not plan:
-        return records
+    with exclusive_records(out_dir):
+        path, records, rules, plan = open_plan(scenes, episodes_per_scene, out_dir, camera, end_on_collision, max_steps,
+                                               episode_set)
+        if not plan:
+            return records
     cam = camera.to_dict()
     bar = tqdm(total=len(plan), desc=f"eval {method} ({workers} workers)", unit="ep", disable=not progress,
                dynamic_ncols=True)

@@ -169,14 +169,15 @@ def evaluate_ray(agent_args: dict, method: str, scenes: list[str], episodes_per_
     and records (``episodes.jsonl`` appended by the driver in the plan's order, so it resumes the same way)."""
     from tqdm import tqdm
 
-    from stereonav.evaluation.runner import append_record, finish_record, open_plan
+    from stereonav.evaluation.runner import append_record, exclusive_records, finish_record, open_plan
     from stereonav.pipeline.eval_pool import eval_episode_task
 
     ray = import_ray()
-    path, records, rules, plan = open_plan(scenes, episodes_per_scene, out_dir, camera, end_on_collision, max_steps,
-                                           episode_set)
-    if not plan:
-        return records
+    with exclusive_records(out_dir):
+        path, records, rules, plan = open_plan(scenes, episodes_per_scene, out_dir, camera, end_on_collision, max_steps,
+                                               episode_set)
+        if not plan:
+            return records
     started = _init_ray(ray, address, workers)
     task = ray.remote(num_cpus=1, max_retries=0)(eval_episode_task)
     bar = tqdm(total=len(plan), desc=f"eval {method} (ray)", unit="ep", disable=not progress, dynamic_ncols=True)
