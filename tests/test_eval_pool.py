@@ -46,6 +46,25 @@ def test_two_workers_resume_to_the_records_of_one_process(tmp_path):
     assert strip[0] == strip[1]
 
 
+def test_the_folder_stays_held_while_the_workers_records_are_appended(tmp_path, monkeypatch):
+    import stereonav.evaluation.runner as runner
+    from stereonav.errors import StereoNavError
+
+    out = tmp_path / "pool"
+    append, held = runner.append_record, []
+
+    def append_while_checking(f, rec):
+        with pytest.raises(StereoNavError, match="another process is evaluating into"):
+            with runner.exclusive_records(out):
+                pass
+        held.append(rec["scene"])
+        append(f, rec)
+
+    monkeypatch.setattr(runner, "append_record", append_while_checking)
+    assert main([*EVAL, "--episodes-per-scene", "1", "--out", str(out), "--workers", "2"]) == 0
+    assert held == ["apartment_5", "cafe_0"]
+
+
 def test_rerun_with_workers_is_refused(tmp_path, capsys):
     rc = main([*EVAL, "--episodes-per-scene", "1", "--out", str(tmp_path / "ev"), "--workers", "2",
                "--rerun", str(tmp_path / "x.rrd")])

@@ -80,28 +80,28 @@ def evaluate_pool(agent_args: dict, method: str, scenes: list[str], episodes_per
                                                episode_set)
         if not plan:
             return records
-    cam = camera.to_dict()
-    bar = tqdm(total=len(plan), desc=f"eval {method} ({workers} workers)", unit="ep", disable=not progress,
-               dynamic_ncols=True)
-    with stop_signals() as stop, guarded_pool(min(workers, len(plan)), mp.get_context("spawn"), _init_eval_worker,
-                                              (os.getpid(),)) as pool:
-        try:
-            futures = [pool.submit(eval_episode_task, agent_args, cam, end_on_collision, max_steps, scene, ep)
-                       for scene, ep in plan]
-            with open(path, "a") as f:
-                for fut in futures:  # in the plan's order: a record is appended once those before it are
-                    while True:
-                        if stop:
-                            raise EvaluationInterrupted(stop[0])
-                        try:
-                            rec = fut.result(timeout=POLL_SECONDS)
-                            break
-                        except FutureTimeout:
-                            continue
-                    append_record(f, finish_record(rec, method, rules))
-                    records.append(rec)
-                    bar.set_postfix(scene=rec["scene"], SR=f"{sum(r['success'] for r in records) / len(records):.2f}")
-                    bar.update(1)
-        finally:
-            bar.close()
-    return records
+        cam = camera.to_dict()
+        bar = tqdm(total=len(plan), desc=f"eval {method} ({workers} workers)", unit="ep", disable=not progress,
+                   dynamic_ncols=True)
+        with stop_signals() as stop, guarded_pool(min(workers, len(plan)), mp.get_context("spawn"), _init_eval_worker,
+                                                  (os.getpid(),)) as pool:
+            try:
+                futures = [pool.submit(eval_episode_task, agent_args, cam, end_on_collision, max_steps, scene, ep)
+                           for scene, ep in plan]
+                with open(path, "a") as f:
+                    for fut in futures:  # in the plan's order: a record is appended once those before it are
+                        while True:
+                            if stop:
+                                raise EvaluationInterrupted(stop[0])
+                            try:
+                                rec = fut.result(timeout=POLL_SECONDS)
+                                break
+                            except FutureTimeout:
+                                continue
+                        append_record(f, finish_record(rec, method, rules))
+                        records.append(rec)
+                        bar.set_postfix(scene=rec["scene"], SR=f"{sum(r['success'] for r in records) / len(records):.2f}")
+                        bar.update(1)
+            finally:
+                bar.close()
+        return records

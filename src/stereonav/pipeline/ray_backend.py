@@ -178,24 +178,24 @@ def evaluate_ray(agent_args: dict, method: str, scenes: list[str], episodes_per_
                                                episode_set)
         if not plan:
             return records
-    started = _init_ray(ray, address, workers)
-    task = ray.remote(num_cpus=1, max_retries=0)(eval_episode_task)
-    bar = tqdm(total=len(plan), desc=f"eval {method} (ray)", unit="ep", disable=not progress, dynamic_ncols=True)
-    refs: list[Any] = []
-    try:
-        cam = camera.to_dict()
-        refs = [task.remote(agent_args, cam, end_on_collision, max_steps, scene, ep) for scene, ep in plan]
-        with open(path, "a") as f:
-            for ref in refs:  # in the plan's order: a record is appended once those before it are
-                rec = finish_record(ray.get(ref), method, rules)
-                append_record(f, rec)
-                records.append(rec)
-                bar.update(1)
-    except BaseException:
-        _cancel_all(ray, refs)
-        raise
-    finally:
-        bar.close()
-        if started:
-            ray.shutdown()
-    return records
+        started = _init_ray(ray, address, workers)
+        task = ray.remote(num_cpus=1, max_retries=0)(eval_episode_task)
+        bar = tqdm(total=len(plan), desc=f"eval {method} (ray)", unit="ep", disable=not progress, dynamic_ncols=True)
+        refs: list[Any] = []
+        try:
+            cam = camera.to_dict()
+            refs = [task.remote(agent_args, cam, end_on_collision, max_steps, scene, ep) for scene, ep in plan]
+            with open(path, "a") as f:
+                for ref in refs:  # in the plan's order: a record is appended once those before it are
+                    rec = finish_record(ray.get(ref), method, rules)
+                    append_record(f, rec)
+                    records.append(rec)
+                    bar.update(1)
+        except BaseException:
+            _cancel_all(ray, refs)
+            raise
+        finally:
+            bar.close()
+            if started:
+                ray.shutdown()
+        return records
