@@ -419,6 +419,51 @@ def test_an_agreement_guide_maps_only_the_predicted_voxels_sgbm_also_holds():
         LearnedAgent(build_model("gt-grid", guidance="waypoint"), guide_voxels="agree")
 
 
+def test_a_carving_guide_maps_the_predicted_voxels_less_those_sgbm_sees_through():
+    """guide_voxels="sgbm-carve": the guide's map is an own-voxel PathGuide's fed (own voxels > threshold)
+    less :func:`~stereonav.perception.sgbm.seen_through` of SGBM's disparity of the same pair."""
+    from stereonav.envs import PointNavEnv
+    from stereonav.expert.guidance import make_path_guide
+    from stereonav.geometry.camera import CameraSpec
+    from stereonav.perception.sgbm import SGBMParams, seen_through, sgbm_disparity
+    from stereonav.policy.agent import LearnedAgent
+    from stereonav.policy.factory import build_model
+
+    cam = CameraSpec(96, 54)
+    torch.manual_seed(0)
+    model = build_model("snn", camera=cam, guidance="waypoint", norm="layer", voxel_decoder="lift").eval()
+    grid = model.config.grid
+    env = PointNavEnv("apartment_0", resolution=cam.resolution, max_steps=3)
+    counts = {"own": 0, "kept": 0}
+    try:
+        probe = LearnedAgent(model, cam, grid, optimize=False, bf16=False)
+
+        def own(obs) -> np.ndarray:
+            with torch.inference_mode():
+                return model.predict_voxels(probe.batch(obs))[grid.n][0].float().numpy()
+
+        # an untrained head predicts ~0.5 everywhere: its median splits the grid in two
+        threshold = float(np.median(own(env.reset(options=_first_episode())[0])))
+        options = {"occupancy_threshold": threshold}
+        agent = LearnedAgent(model, cam, grid, guide_voxels="sgbm-carve", optimize=False, bf16=False,
+                             guide_options=options)
+
+        def carved(obs) -> np.ndarray:
+            mine = own(obs) > threshold
+            disparity = sgbm_disparity(obs[K.LEFT], obs[K.RIGHT], SGBMParams.for_camera(cam))
+            kept = mine & ~seen_through(mine, disparity, cam, grid)
+            counts["own"] += int(mine.sum())
+            counts["kept"] += int(kept.sum())
+            return kept.astype(np.uint8)
+
+        _drive_beside(agent, make_path_guide(None, "snn", cam, grid, overrides=options), env, 3, carved)
+    finally:
+        env.close()
+    assert 0 < counts["kept"] < counts["own"]  # the carving drops some predicted voxels, keeps some
+    with pytest.raises(ValueError, match="predicts none"):
+        LearnedAgent(build_model("gt-grid", guidance="waypoint"), guide_voxels="sgbm-carve")
+
+
 class _TwoMapRig:
     """An untrained guided lift SNN agent with a two-map guide (``agree-map`` or ``sgbm-fallback``),
     its waypoints recorded, beside a separate own-voxel guide and SGBM guide for comparison."""

@@ -13,6 +13,7 @@ from stereonav.perception.sgbm import (
     disparity_to_depth,
     middlebury_motorcycle,
     middlebury_voxels,
+    seen_through,
     sgbm_disparity,
     sgbm_voxels,
 )
@@ -78,3 +79,47 @@ def test_sgbm_on_real_middlebury_stereo_within_measured_bounds():
     gt = middlebury_voxels(pair, pair.disparity, grid)
     iou = (pred & gt).sum() / (pred | gt).sum()
     assert iou > 0.35
+
+
+def _one_voxel(grid: GridSpec) -> tuple[np.ndarray, float]:
+    """A single occupied voxel on the optical axis, its centre 1.95 m ahead (back face at 2.0 m)."""
+    vox = np.zeros(grid.shape, dtype=np.uint8)
+    vox[grid.n // 2, 3, 19] = 1  # x ∈ [0, 0.1) left of the axis, y ∈ [0.3, 0.4), z ∈ [1.9, 2.0)
+    return vox, 2.0
+
+
+def test_seen_through_carves_a_voxel_only_where_sgbm_sees_a_surface_beyond_it():
+    """Hand case: the voxel's back face at 2.0 m has disparity fx·B / 2 = 168·0.12 / 2 = 10.08 px."""
+    cam, grid = CameraSpec(), GridSpec()
+    vox, back = _one_voxel(grid)
+    d_back = cam.fx * cam.baseline / back
+    assert d_back == pytest.approx(10.08)
+
+    def carved(disparity) -> int:
+        return int(seen_through(vox, np.full((cam.height, cam.width), disparity), cam, grid).sum())
+
+    assert carved(cam.fx * cam.baseline / 4.0) == 1  # a wall at 4 m: the line of sight runs through it
+    assert carved(d_back - 0.5) == 0  # beyond the back face by less than the 1 px margin
+    assert carved(d_back - 1.5) == 1
+    assert carved(cam.fx * cam.baseline / 1.95) == 0  # the surface is the voxel's own
+    assert carved(cam.fx * cam.baseline / 1.0) == 0  # a surface in front hides it: no evidence
+    assert carved(np.nan) == 0  # SGBM matched nothing (a textureless wall): kept
+    assert seen_through(np.zeros(grid.shape), np.full((cam.height, cam.width), 1.0), cam, grid).sum() == 0
+
+
+def test_seen_through_needs_a_majority_of_the_voxels_footprint():
+    """Only the left third of the footprint's samples see past the voxel: 3 votes of 9."""
+    cam, grid = CameraSpec(), GridSpec()
+    vox, _ = _one_voxel(grid)
+    # the voxel's centre (x = 0.05 m left, y = 0.35 m, z = 1.95 m) lands at u = cx − fx·0.05 / 1.95
+    u = cam.cx - cam.fx * 0.05 / 1.95
+    disparity = np.full((cam.height, cam.width), np.nan)
+    disparity[:, : int(np.floor(u - 1))] = cam.fx * cam.baseline / 4.0  # the samples at u − ⅔·half-width
+    assert seen_through(vox, disparity, cam, grid).sum() == 0
+    assert seen_through(vox, disparity, cam, grid, min_votes=3).sum() == 1
+    with pytest.raises(ValueError, match="min_votes"):
+        seen_through(vox, disparity, cam, grid, min_votes=0)
+    with pytest.raises(ValueError, match="disparity has shape"):
+        seen_through(vox, disparity[:, :-1], cam, grid)
+    with pytest.raises(ValueError, match="voxels have shape"):
+        seen_through(vox[:-1], disparity, cam, grid)

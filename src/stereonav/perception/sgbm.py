@@ -125,6 +125,57 @@ def sgbm_voxels(left: np.ndarray, right: np.ndarray, camera: CameraSpec, grid: G
     return voxelize_points(points, grid)
 
 
+SEEN_THROUGH_MARGIN_PX = 1.0
+"""Pixels by which SGBM's surface must lie beyond a voxel's back face for the voxel to count as seen
+through (:func:`seen_through`); about one pixel of SGBM's error on our scenes' textured surfaces."""
+SEEN_THROUGH_MIN_VOTES = 5
+"""Of the 3×3 sample pixels over a voxel's footprint, how many must see past it (a majority)."""
+
+
+def seen_through(voxels: np.ndarray, disparity: np.ndarray, camera: CameraSpec, grid: GridSpec,
+                 margin_px: float = SEEN_THROUGH_MARGIN_PX, min_votes: int = SEEN_THROUGH_MIN_VOTES) -> np.ndarray:
+    """(n, n, n) bool: the occupied ``voxels`` that SGBM's ``disparity`` sees past (free-space evidence).
+
+    Each occupied voxel's centre is projected into the left image, and 3×3 sample pixels are spread
+    over ⅔ of its footprint (half-width ``s·fx / 2z`` px for a voxel of side ``s`` at depth ``z``).
+    A sample sees past the voxel when SGBM matched it (finite disparity) at a disparity below that
+    of the voxel's back face, ``fx·B / (z + s/2)``, by more than ``margin_px``: the surface SGBM
+    sees there lies behind the voxel, so the line of sight runs through it. A voxel is seen through
+    when at least ``min_votes`` of its 9 samples see past it. Samples SGBM left unmatched
+    (textureless surfaces), outside the image, or that see a surface at or in front of the voxel
+    never vote: the test only removes voxels that the stereo pair shows to be empty, never adds
+    any, and keeps everything where SGBM has no evidence.
+    """
+    vox = np.asarray(voxels)
+    if vox.shape != grid.shape:
+        raise ValueError(f"voxels have shape {vox.shape}, expected {grid.shape}")
+    disp = np.asarray(disparity, dtype=np.float64)
+    if disp.shape != (camera.height, camera.width):
+        raise ValueError(f"disparity has shape {disp.shape}, expected (H, W) = ({camera.height}, {camera.width})")
+    if not 1 <= min_votes <= 9:
+        raise ValueError(f"min_votes must be in 1..9, got {min_votes}")
+    ix, iy, iz = np.nonzero(vox)
+    s = grid.voxel_size
+    x, y, z = grid.x_min + (ix + 0.5) * s, (iy + 0.5) * s, (iz + 0.5) * s  # grid frame: x left, y up, z forward
+    u = camera.cx - camera.fx * x / z
+    v = camera.cy + camera.fy * (camera.mount_height - y) / z
+    spread = (2.0 / 3.0) * 0.5 * s * camera.fx / z
+    back = camera.fx * camera.baseline / (z + s / 2) - margin_px
+    votes = np.zeros(len(ix), dtype=np.int64)
+    for du in (-1, 0, 1):
+        for dv in (-1, 0, 1):
+            uu = np.rint(u + du * spread).astype(np.int64)
+            vv = np.rint(v + dv * spread).astype(np.int64)
+            inside = (uu >= 0) & (uu < camera.width) & (vv >= 0) & (vv < camera.height)
+            d = np.full(len(ix), np.nan)
+            d[inside] = disp[vv[inside], uu[inside]]
+            votes += np.isfinite(d) & (d < back)
+    out = np.zeros(grid.shape, dtype=bool)
+    hit = votes >= min_votes
+    out[ix[hit], iy[hit], iz[hit]] = True
+    return out
+
+
 def disparity_errors(pred: np.ndarray, gt: np.ndarray, bad_threshold: float = 2.0) -> dict[str, float]:
     """Stereo metrics on the pixels with finite ground truth.
 

@@ -54,6 +54,9 @@ def _make_guide(method: str, cfg, camera: CameraSpec, grid: GridSpec, odometry_n
         # the agent's own voxels at the stricter threshold (LearnedAgent._waypoint thresholds them)
         return make_path_guide(None, guide, camera, grid, odometry_noise=odometry_noise,
                                overrides={**(overrides or {}), "occupancy_threshold": STRICT_FALLBACK_THRESHOLD})
+    if guide_voxels == "sgbm-carve" and get_method(method).ground_truth_grid:
+        raise ValueError(f"a carving guide maps predicted voxels less those SGBM sees through; {method!r} "
+                         "predicts none")
     if guide_voxels == "agree":
         if get_method(method).ground_truth_grid:
             raise ValueError(f"an agreement guide maps predicted voxels that SGBM confirms; {method!r} predicts none")
@@ -131,6 +134,7 @@ class LearnedAgent:
             raise ValueError(f"{self.method!r} was trained without waypoint guidance: there is no guide to give "
                              f"{guide_voxels} voxels")
         self.guide_voxels = guide_voxels
+        self._sgbm_params = None  # sgbm-carve's matcher settings, made on first use
         if guide_options and self.guidance != "waypoint":
             raise ValueError(f"{self.method!r} was trained without waypoint guidance: it has no guide to set "
                              f"({', '.join(sorted(guide_options))})")
@@ -193,6 +197,8 @@ class LearnedAgent:
             # Only the voxels both estimates hold: the two err in different places (docs/models.md).
             assert self._guide.perception is not None  # the agreement guide's perception is SGBM
             grid = (grid.astype(bool) & self._guide.perception(obs).astype(bool)).astype(np.uint8)
+        if self.guide_voxels == "sgbm-carve":
+            grid = self._carve(obs, grid)
         if self._second is None:
             return self._guide.waypoint(obs, info, voxels=grid)
         if self.guide_voxels == "agree-map":
@@ -210,6 +216,18 @@ class LearnedAgent:
         if self._guide.path is None and self._second.path is not None:
             return self._second.aim(*second)
         return self._guide.aim(*own)
+
+    def _carve(self, obs: dict, grid: np.ndarray) -> np.ndarray:
+        """The own voxels less those SGBM's disparity of the same pair sees through (the lift's phantoms
+        in free space; docs/models.md, "Carving the lift's voxels with SGBM's free space")."""
+        from stereonav.perception.sgbm import SGBMParams, seen_through, sgbm_disparity
+
+        if self._sgbm_params is None:
+            self._sgbm_params = SGBMParams.for_camera(self.camera)
+        disparity = sgbm_disparity(np.asarray(obs[LEFT]), np.asarray(obs[RIGHT]), self._sgbm_params)
+        carved = grid.copy()
+        carved[seen_through(grid, disparity, self.camera, self.grid)] = 0
+        return carved
 
     def reset(self, info: dict[str, Any]) -> None:
         """A new episode: forget the fused grids and the guide's map (the paper's policy keeps nothing)."""
