@@ -419,9 +419,11 @@ def test_an_agreement_guide_maps_only_the_predicted_voxels_sgbm_also_holds():
         LearnedAgent(build_model("gt-grid", guidance="waypoint"), guide_voxels="agree")
 
 
-def test_a_carving_guide_maps_the_predicted_voxels_less_those_sgbm_sees_through():
+@pytest.mark.parametrize("guide_voxels", ["sgbm-carve", "sgbm-carve-fallback"])
+def test_a_carving_guide_maps_the_predicted_voxels_less_those_sgbm_sees_through(guide_voxels):
     """guide_voxels="sgbm-carve": the guide's map is an own-voxel PathGuide's fed (own voxels > threshold)
-    less :func:`~stereonav.perception.sgbm.seen_through` of SGBM's disparity of the same pair."""
+    less :func:`~stereonav.perception.sgbm.seen_through` of SGBM's disparity of the same pair;
+    "sgbm-carve-fallback" maps the same, with SGBM's map beside it (the fallback of sgbm-fallback)."""
     from stereonav.envs import PointNavEnv
     from stereonav.expert.guidance import make_path_guide
     from stereonav.geometry.camera import CameraSpec
@@ -445,7 +447,7 @@ def test_a_carving_guide_maps_the_predicted_voxels_less_those_sgbm_sees_through(
         # an untrained head predicts ~0.5 everywhere: its median splits the grid in two
         threshold = float(np.median(own(env.reset(options=_first_episode())[0])))
         options = {"occupancy_threshold": threshold}
-        agent = LearnedAgent(model, cam, grid, guide_voxels="sgbm-carve", optimize=False, bf16=False,
+        agent = LearnedAgent(model, cam, grid, guide_voxels=guide_voxels, optimize=False, bf16=False,
                              guide_options=options)
 
         def carved(obs) -> np.ndarray:
@@ -460,8 +462,12 @@ def test_a_carving_guide_maps_the_predicted_voxels_less_those_sgbm_sees_through(
     finally:
         env.close()
     assert 0 < counts["kept"] < counts["own"]  # the carving drops some predicted voxels, keeps some
+    if guide_voxels == "sgbm-carve":
+        assert agent._second is None
+    else:
+        assert agent._second is not None and agent._second.map.hits.sum() > 0  # SGBM's map, fused beside
     with pytest.raises(ValueError, match="predicts none"):
-        LearnedAgent(build_model("gt-grid", guidance="waypoint"), guide_voxels="sgbm-carve")
+        LearnedAgent(build_model("gt-grid", guidance="waypoint"), guide_voxels=guide_voxels)
 
 
 class _TwoMapRig:

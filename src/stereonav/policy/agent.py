@@ -17,7 +17,16 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 import torch
 
-from stereonav.constants import GOAL, GUIDE_VOXELS, LEFT, RIGHT, STRICT_FALLBACK_THRESHOLD, VOXELS, WAYPOINT
+from stereonav.constants import (
+    CARVED_GUIDE_VOXELS,
+    GOAL,
+    GUIDE_VOXELS,
+    LEFT,
+    RIGHT,
+    STRICT_FALLBACK_THRESHOLD,
+    VOXELS,
+    WAYPOINT,
+)
 from stereonav.cpu import has_amx_bf16
 from stereonav.geometry.camera import CameraSpec
 from stereonav.geometry.grid import GridSpec
@@ -54,7 +63,7 @@ def _make_guide(method: str, cfg, camera: CameraSpec, grid: GridSpec, odometry_n
         # the agent's own voxels at the stricter threshold (LearnedAgent._waypoint thresholds them)
         return make_path_guide(None, guide, camera, grid, odometry_noise=odometry_noise,
                                overrides={**(overrides or {}), "occupancy_threshold": STRICT_FALLBACK_THRESHOLD})
-    if guide_voxels == "sgbm-carve" and get_method(method).ground_truth_grid:
+    if guide_voxels in CARVED_GUIDE_VOXELS and get_method(method).ground_truth_grid:
         raise ValueError(f"a carving guide maps predicted voxels less those SGBM sees through; {method!r} "
                          "predicts none")
     if guide_voxels == "agree":
@@ -143,8 +152,8 @@ class LearnedAgent:
         """The map beside the own one: SGBM's (``agree-map``, ``sgbm-fallback``) or the own voxels' at the
         stricter threshold (``strict-fallback``)."""
         if self.guidance == "waypoint":
-            two_maps = guide_voxels in ("agree-map", "sgbm-fallback", "strict-fallback")
-            own = "own" if two_maps else guide_voxels
+            two_maps = guide_voxels in ("agree-map", "sgbm-fallback", "strict-fallback", "sgbm-carve-fallback")
+            own = "sgbm-carve" if guide_voxels == "sgbm-carve-fallback" else "own" if two_maps else guide_voxels
             self._guide = _make_guide(self.method, cfg, camera, grid, odometry_noise, own, guide_options)
             if two_maps:
                 second = "strict-fallback" if guide_voxels == "strict-fallback" else "sgbm"
@@ -197,7 +206,7 @@ class LearnedAgent:
             # Only the voxels both estimates hold: the two err in different places (docs/models.md).
             assert self._guide.perception is not None  # the agreement guide's perception is SGBM
             grid = (grid.astype(bool) & self._guide.perception(obs).astype(bool)).astype(np.uint8)
-        if self.guide_voxels == "sgbm-carve":
+        if self.guide_voxels in CARVED_GUIDE_VOXELS:
             grid = self._carve(obs, grid)
         if self._second is None:
             return self._guide.waypoint(obs, info, voxels=grid)
@@ -205,7 +214,7 @@ class LearnedAgent:
             # A* avoids the cells both fused maps hold: a phantom one map keeps, the other clears.
             self._second.update(obs, info)
             return self._guide.waypoint(obs, info, voxels=grid, confirm=self._second)
-        # sgbm-fallback / strict-fallback: both maps are fused and replanned every step; the second's path
+        # sgbm-fallback / sgbm-carve-fallback / strict-fallback: both maps are fused and replanned every step; the second's path
         # leads only while the own map has none (the own map's phantoms close the way, docs/models.md).
         own = self._guide.plan_step(obs, info, voxels=grid)
         if self.guide_voxels == "strict-fallback":
