@@ -266,17 +266,22 @@ def test_odometry_noise_reaches_the_guide_and_is_refused_where_nothing_maps(tmp_
         make_agent("planner", odometry_noise=(-0.1, 0.0))
 
 
-def _drive_beside(agent, shadow, env, steps: int, shadow_voxels):
+def _drive_beside(agent, shadow, env, steps: int, shadow_voxels, also=None):
     """Drive ``agent`` in ``env`` (apartment_0's first episode, a fixed command) while ``shadow`` (a
-    PathGuide) maps the same steps from ``shadow_voxels(obs)``; the two guides' maps must be equal."""
+    PathGuide) maps the same steps from ``shadow_voxels(obs)``; the two guides' maps must be equal.
+    ``also``: another PathGuide with a perception of its own, driven beside on the same steps."""
     from stereonav.envs.episodes import load_episodes
 
     obs, info = env.reset(options={"episode": load_episodes("apartment_0")[0]})
     agent.reset(info)
     shadow.reset(info)
+    if also is not None:
+        also.reset(info)
     for _ in range(steps):
         agent.act(obs, info)
         shadow.waypoint(obs, info, voxels=shadow_voxels(obs))
+        if also is not None:
+            also.waypoint(obs, info)
         obs, _, terminated, truncated, info = env.step(np.array([0.3, 0.4], dtype=np.float32))
         if terminated or truncated:
             break
@@ -427,6 +432,7 @@ def test_a_carving_guide_maps_the_predicted_voxels_less_those_sgbm_sees_through(
     from stereonav.envs import PointNavEnv
     from stereonav.expert.guidance import make_path_guide
     from stereonav.geometry.camera import CameraSpec
+    from stereonav.navigation.planner_agent import SGBMVoxels
     from stereonav.perception.sgbm import SGBMParams, seen_through, sgbm_disparity
     from stereonav.policy.agent import LearnedAgent
     from stereonav.policy.factory import build_model
@@ -458,14 +464,18 @@ def test_a_carving_guide_maps_the_predicted_voxels_less_those_sgbm_sees_through(
             counts["kept"] += int(kept.sum())
             return kept.astype(np.uint8)
 
-        _drive_beside(agent, make_path_guide(None, "snn", cam, grid, overrides=options), env, 3, carved)
+        sgbm = make_path_guide(SGBMVoxels(cam, grid), "sgbm", cam, grid, overrides=options)
+        _drive_beside(agent, make_path_guide(None, "snn", cam, grid, overrides=options), env, 3, carved,
+                      also=sgbm)
     finally:
         env.close()
     assert 0 < counts["kept"] < counts["own"]  # the carving drops some predicted voxels, keeps some
     if guide_voxels == "sgbm-carve":
         assert agent._second is None
-    else:
-        assert agent._second is not None and agent._second.map.hits.sum() > 0  # SGBM's map, fused beside
+    else:  # SGBM's map beside, made from the carving's disparity: the map of an SGBM guide of its own
+        assert agent._second is not None and agent._second.map.hits.sum() > 0
+        assert np.array_equal(agent._second.map.hits, sgbm.map.hits)
+        assert np.array_equal(agent._second.map.misses, sgbm.map.misses)
     with pytest.raises(ValueError, match="predicts none"):
         LearnedAgent(build_model("gt-grid", guidance="waypoint"), guide_voxels=guide_voxels)
 

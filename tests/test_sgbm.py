@@ -11,6 +11,7 @@ from stereonav.perception.sgbm import (
     SGBMParams,
     disparity_errors,
     disparity_to_depth,
+    disparity_voxels,
     middlebury_motorcycle,
     middlebury_voxels,
     seen_through,
@@ -123,3 +124,15 @@ def test_seen_through_needs_a_majority_of_the_voxels_footprint():
         seen_through(vox, disparity[:, :-1], cam, grid)
     with pytest.raises(ValueError, match="voxels have shape"):
         seen_through(vox[:-1], disparity, cam, grid)
+
+
+def test_disparity_voxels_are_sgbm_voxels_of_the_same_match():
+    """The carving guide maps SGBM's voxels from the disparity it matched once: the same grid."""
+    cam, grid = CameraSpec(96, 54), GridSpec()
+    rng = np.random.default_rng(0)
+    left = rng.integers(0, 255, (54, 96, 3), dtype=np.uint8)
+    right = np.roll(left, -6, axis=1)  # every pixel 6 px of disparity: a wall fx·B / 6 ≈ 0.96 m ahead
+    params = SGBMParams.for_camera(cam)
+    voxels = disparity_voxels(sgbm_disparity(left, right, params), cam, grid)
+    assert voxels.sum() > 0
+    np.testing.assert_array_equal(voxels, sgbm_voxels(left, right, cam, grid, params))

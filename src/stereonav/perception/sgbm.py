@@ -120,7 +120,12 @@ def sgbm_voxels(left: np.ndarray, right: np.ndarray, camera: CameraSpec, grid: G
     if left.shape[:2] != (camera.height, camera.width):
         raise ValueError(f"images are {left.shape[1]}x{left.shape[0]} but the camera is {camera.width}x{camera.height}")
     params = params or SGBMParams.for_camera(camera)
-    depth = disparity_to_depth(sgbm_disparity(left, right, params), camera.fx, camera.baseline)
+    return disparity_voxels(sgbm_disparity(left, right, params), camera, grid)
+
+
+def disparity_voxels(disparity: np.ndarray, camera: CameraSpec, grid: GridSpec) -> np.ndarray:
+    """Occupancy (n, n, n) uint8 from a left-image disparity (H, W) of our rig, NaN where unmatched."""
+    depth = disparity_to_depth(disparity, camera.fx, camera.baseline)
     points = backproject_depth(depth, camera.fx, camera.fy, camera.cx, camera.cy, camera.mount_height, camera.zfar)
     return voxelize_points(points, grid)
 

@@ -206,8 +206,9 @@ class LearnedAgent:
             # Only the voxels both estimates hold: the two err in different places (docs/models.md).
             assert self._guide.perception is not None  # the agreement guide's perception is SGBM
             grid = (grid.astype(bool) & self._guide.perception(obs).astype(bool)).astype(np.uint8)
+        disparity = None
         if self.guide_voxels in CARVED_GUIDE_VOXELS:
-            grid = self._carve(obs, grid)
+            grid, disparity = self._carve(obs, grid)
         if self._second is None:
             return self._guide.waypoint(obs, info, voxels=grid)
         if self.guide_voxels == "agree-map":
@@ -220,15 +221,21 @@ class LearnedAgent:
         if self.guide_voxels == "strict-fallback":
             assert voxels is not None  # _make_guide refused a method that predicts none
             second = self._second.plan_step(obs, info, voxels=_occupied(voxels, self._second.config.occupancy_threshold))
+        elif disparity is not None:
+            # sgbm-carve-fallback: SGBM's map from the disparity the carving already matched
+            from stereonav.perception.sgbm import disparity_voxels
+
+            second = self._second.plan_step(obs, info, voxels=disparity_voxels(disparity, self.camera, self.grid))
         else:
             second = self._second.plan_step(obs, info)
         if self._guide.path is None and self._second.path is not None:
             return self._second.aim(*second)
         return self._guide.aim(*own)
 
-    def _carve(self, obs: dict, grid: np.ndarray) -> np.ndarray:
-        """The own voxels less those SGBM's disparity of the same pair sees through (the lift's phantoms
-        in free space; docs/models.md, "Carving the lift's voxels with SGBM's free space")."""
+    def _carve(self, obs: dict, grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """→ (the own voxels less those SGBM's disparity of the same pair sees through, that disparity):
+        the lift's phantoms in free space (docs/models.md, "Carving the lift's voxels with SGBM's free
+        space")."""
         from stereonav.perception.sgbm import SGBMParams, seen_through, sgbm_disparity
 
         if self._sgbm_params is None:
@@ -236,7 +243,7 @@ class LearnedAgent:
         disparity = sgbm_disparity(np.asarray(obs[LEFT]), np.asarray(obs[RIGHT]), self._sgbm_params)
         carved = grid.copy()
         carved[seen_through(grid, disparity, self.camera, self.grid)] = 0
-        return carved
+        return carved, disparity
 
     def reset(self, info: dict[str, Any]) -> None:
         """A new episode: forget the fused grids and the guide's map (the paper's policy keeps nothing)."""

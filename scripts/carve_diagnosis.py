@@ -1,0 +1,84 @@
+"""What SGBM's free space carves from an SNN checkpoint's voxels (docs/models.md, "Carving the lift's
+voxels with SGBM's free space"): per frame, the predicted voxels below the robot's top that
+:func:`stereonav.perception.sgbm.seen_through` removes, split into phantoms (no ground-truth voxel
+within one voxel) and real ones, and the obstacle columns within 2 m before and after.
+
+    python scripts/carve_diagnosis.py DATA CHECKPOINT [--split all|train|val] [--frame-stride K]
+        [--min-votes V ...] [--out FILE.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+from scipy.ndimage import binary_dilation
+
+from stereonav.datasets.reader import DatasetReader
+from stereonav.evaluation.perception import _load_predictor, frame_batches, frame_jobs
+from stereonav.geometry.robot import RobotSpec, robot_top
+from stereonav.perception import metrics as M
+from stereonav.perception.sgbm import SEEN_THROUGH_MIN_VOTES, SGBMParams, seen_through, sgbm_disparity
+
+NEAR = 2.0
+"""Metres from the camera within which columns are scored (``stereonav perception``'s default)."""
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("data")
+    ap.add_argument("checkpoint")
+    ap.add_argument("--split", default="all", choices=("all", "train", "val"))
+    ap.add_argument("--frame-stride", type=int, default=10)
+    ap.add_argument("--min-votes", type=int, nargs="+", default=[SEEN_THROUGH_MIN_VOTES, 7, 9])
+    ap.add_argument("--out", default=None)
+    args = ap.parse_args()
+    reader = DatasetReader(args.data)
+    camera, grid = reader.camera, reader.grid
+    snn, _ = _load_predictor("snn", args.checkpoint, camera, grid)
+    params = SGBMParams.for_camera(camera)
+    top = robot_top(camera, RobotSpec())
+    n_low = int(np.ceil(top / grid.voxel_size - 1e-9))  # layers the robot can hit
+    near = M.column_ranges(grid) <= NEAR
+    cube = np.ones((3, 3, 3), dtype=bool)
+    jobs = frame_jobs(reader, args.split, args.frame_stride)
+    voxels = {"phantom": 0, "real": 0}
+    carved = {v: {"phantom": 0, "real": 0} for v in args.min_votes}
+    columns = {"lift": M.Confusion(), **{f"carved, {v} of 9 votes": M.Confusion() for v in args.min_votes}}
+    for _, left, right, gt in frame_batches(reader, jobs, 8):
+        predicted = snn(left, right)
+        finest = predicted[max(predicted)]  # (B, n, n, n) probabilities
+        for i in range(len(gt)):
+            occupied = finest[i] >= 0.5
+            occupied[:, n_low:, :] = False
+            real = binary_dilation(gt[i], cube)
+            voxels["phantom"] += int((occupied & ~real).sum())
+            voxels["real"] += int((occupied & real).sum())
+            truth = M.obstacle_columns(gt[i], grid, top)
+            columns["lift"].add(M.obstacle_columns(occupied, grid, top), truth, near)
+            disparity = sgbm_disparity(left[i], right[i], params)
+            for v in args.min_votes:
+                cut = seen_through(occupied, disparity, camera, grid, min_votes=v)
+                carved[v]["phantom"] += int((cut & ~real).sum())
+                carved[v]["real"] += int((cut & real).sum())
+                columns[f"carved, {v} of 9 votes"].add(M.obstacle_columns(occupied & ~cut, grid, top), truth, near)
+    reader.close()
+    results = {"data": args.data, "checkpoint": args.checkpoint, "split": args.split, "frames": len(jobs),
+               "frame_stride": args.frame_stride, "max_range_m": NEAR, "voxels_below_top": voxels,
+               "carved": {str(v): c for v, c in carved.items()},
+               "columns": {name: c.to_dict() for name, c in columns.items()}}
+    print(f"{len(jobs)} frames; predicted voxels below the robot's top: {voxels['phantom']} phantom, "
+          f"{voxels['real']} real")
+    for v, c in carved.items():
+        print(f"carved with {v} of 9 votes: {c['phantom'] / max(1, voxels['phantom']):.3f} of the phantoms, "
+              f"{c['real'] / max(1, voxels['real']):.3f} of the real ones")
+    for name, c in columns.items():
+        print(f"columns ≤ {NEAR} m, {name:24s} precision {c.precision:.3f}  recall {c.recall:.3f}")
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump(results, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
