@@ -424,16 +424,17 @@ def test_an_agreement_guide_maps_only_the_predicted_voxels_sgbm_also_holds():
         LearnedAgent(build_model("gt-grid", guidance="waypoint"), guide_voxels="agree")
 
 
-@pytest.mark.parametrize("guide_voxels", ["sgbm-carve", "sgbm-carve-fallback"])
+@pytest.mark.parametrize("guide_voxels", ["sgbm-carve", "sgbm-carve-fallback", "sgbm-union-fallback"])
 def test_a_carving_guide_maps_the_predicted_voxels_less_those_sgbm_sees_through(guide_voxels):
     """guide_voxels="sgbm-carve": the guide's map is an own-voxel PathGuide's fed (own voxels > threshold)
     less :func:`~stereonav.perception.sgbm.seen_through` of SGBM's disparity of the same pair;
-    "sgbm-carve-fallback" maps the same, with SGBM's map beside it (the fallback of sgbm-fallback)."""
+    "sgbm-carve-fallback" maps the same, with SGBM's map beside it (the fallback of sgbm-fallback);
+    "sgbm-union-fallback" maps the carved voxels together with SGBM's, with SGBM's map beside."""
     from stereonav.envs import PointNavEnv
     from stereonav.expert.guidance import make_path_guide
     from stereonav.geometry.camera import CameraSpec
     from stereonav.navigation.planner_agent import SGBMVoxels
-    from stereonav.perception.sgbm import SGBMParams, seen_through, sgbm_disparity
+    from stereonav.perception.sgbm import SGBMParams, disparity_voxels, seen_through, sgbm_disparity
     from stereonav.policy.agent import LearnedAgent
     from stereonav.policy.factory import build_model
 
@@ -462,6 +463,8 @@ def test_a_carving_guide_maps_the_predicted_voxels_less_those_sgbm_sees_through(
             kept = mine & ~seen_through(mine, disparity, cam, grid)
             counts["own"] += int(mine.sum())
             counts["kept"] += int(kept.sum())
+            if guide_voxels == "sgbm-union-fallback":
+                return (kept | disparity_voxels(disparity, cam, grid).astype(bool)).astype(np.uint8)
             return kept.astype(np.uint8)
 
         sgbm = make_path_guide(SGBMVoxels(cam, grid), "sgbm", cam, grid, overrides=options)

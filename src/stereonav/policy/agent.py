@@ -152,8 +152,9 @@ class LearnedAgent:
         """The map beside the own one: SGBM's (``agree-map``, ``sgbm-fallback``) or the own voxels' at the
         stricter threshold (``strict-fallback``)."""
         if self.guidance == "waypoint":
-            two_maps = guide_voxels in ("agree-map", "sgbm-fallback", "strict-fallback", "sgbm-carve-fallback")
-            own = "sgbm-carve" if guide_voxels == "sgbm-carve-fallback" else "own" if two_maps else guide_voxels
+            two_maps = guide_voxels in ("agree-map", "sgbm-fallback", "strict-fallback", "sgbm-carve-fallback",
+                                        "sgbm-union-fallback")
+            own = "sgbm-carve" if guide_voxels in CARVED_GUIDE_VOXELS else "own" if two_maps else guide_voxels
             self._guide = _make_guide(self.method, cfg, camera, grid, odometry_noise, own, guide_options)
             if two_maps:
                 second = "strict-fallback" if guide_voxels == "strict-fallback" else "sgbm"
@@ -206,26 +207,32 @@ class LearnedAgent:
             # Only the voxels both estimates hold: the two err in different places (docs/models.md).
             assert self._guide.perception is not None  # the agreement guide's perception is SGBM
             grid = (grid.astype(bool) & self._guide.perception(obs).astype(bool)).astype(np.uint8)
-        disparity = None
+        disparity = sgbm = None
         if self.guide_voxels in CARVED_GUIDE_VOXELS:
+            from stereonav.perception.sgbm import disparity_voxels
+
             grid, disparity = self._carve(obs, grid)
+            if self._second is not None:
+                sgbm = disparity_voxels(disparity, self.camera, self.grid)
+            if self.guide_voxels == "sgbm-union-fallback":
+                # the lift's recall and SGBM's where the lift is silent (docs/models.md, "Carving")
+                grid = grid | sgbm
         if self._second is None:
             return self._guide.waypoint(obs, info, voxels=grid)
         if self.guide_voxels == "agree-map":
             # A* avoids the cells both fused maps hold: a phantom one map keeps, the other clears.
             self._second.update(obs, info)
             return self._guide.waypoint(obs, info, voxels=grid, confirm=self._second)
-        # sgbm-fallback / sgbm-carve-fallback / strict-fallback: both maps are fused and replanned every step; the second's path
-        # leads only while the own map has none (the own map's phantoms close the way, docs/models.md).
+        # The fallbacks (sgbm-, sgbm-carve-, sgbm-union-, strict-): both maps are fused and replanned every
+        # step; the second's path leads only while the own map has none (the own map's phantoms close the
+        # way, docs/models.md).
         own = self._guide.plan_step(obs, info, voxels=grid)
         if self.guide_voxels == "strict-fallback":
             assert voxels is not None  # _make_guide refused a method that predicts none
             second = self._second.plan_step(obs, info, voxels=_occupied(voxels, self._second.config.occupancy_threshold))
-        elif disparity is not None:
-            # sgbm-carve-fallback: SGBM's map from the disparity the carving already matched
-            from stereonav.perception.sgbm import disparity_voxels
-
-            second = self._second.plan_step(obs, info, voxels=disparity_voxels(disparity, self.camera, self.grid))
+        elif sgbm is not None:
+            # sgbm-carve-fallback / sgbm-union-fallback: SGBM's map from the disparity the carving matched
+            second = self._second.plan_step(obs, info, voxels=sgbm)
         else:
             second = self._second.plan_step(obs, info)
         if self._guide.path is None and self._second.path is not None:
