@@ -1,7 +1,8 @@
 """What SGBM's free space carves from an SNN checkpoint's voxels (docs/models.md, "Carving the lift's
 voxels with SGBM's free space"): per frame, the predicted voxels below the robot's top that
 :func:`stereonav.perception.sgbm.seen_through` removes, split into phantoms (no ground-truth voxel
-within one voxel) and real ones, and the obstacle columns within 2 m before and after.
+within one voxel) and real ones, and the obstacle columns within 2 m before and after, of SGBM's
+voxels alone, and of the carved voxels together with SGBM's (``sgbm-union-fallback``'s map).
 
     python scripts/carve_diagnosis.py DATA CHECKPOINT [--split all|train|val] [--frame-stride K]
         [--min-votes V ...] [--out FILE.json]
@@ -19,7 +20,13 @@ from stereonav.datasets.reader import DatasetReader
 from stereonav.evaluation.perception import _load_predictor, frame_batches, frame_jobs
 from stereonav.geometry.robot import RobotSpec, robot_top
 from stereonav.perception import metrics as M
-from stereonav.perception.sgbm import SEEN_THROUGH_MIN_VOTES, SGBMParams, seen_through, sgbm_disparity
+from stereonav.perception.sgbm import (
+    SEEN_THROUGH_MIN_VOTES,
+    SGBMParams,
+    disparity_voxels,
+    seen_through,
+    sgbm_disparity,
+)
 
 NEAR = 2.0
 """Metres from the camera within which columns are scored (``stereonav perception``'s default)."""
@@ -45,7 +52,9 @@ def main() -> None:
     jobs = frame_jobs(reader, args.split, args.frame_stride)
     voxels = {"phantom": 0, "real": 0}
     carved = {v: {"phantom": 0, "real": 0} for v in args.min_votes}
-    columns = {"lift": M.Confusion(), **{f"carved, {v} of 9 votes": M.Confusion() for v in args.min_votes}}
+    columns = {"lift": M.Confusion(), **{f"carved, {v} of 9 votes": M.Confusion() for v in args.min_votes},
+               "sgbm": M.Confusion(), "lift | sgbm": M.Confusion(),
+               f"carved ({args.min_votes[0]} votes) | sgbm": M.Confusion()}
     for _, left, right, gt in frame_batches(reader, jobs, 8):
         predicted = snn(left, right)
         finest = predicted[max(predicted)]  # (B, n, n, n) probabilities
@@ -58,11 +67,17 @@ def main() -> None:
             truth = M.obstacle_columns(gt[i], grid, top)
             columns["lift"].add(M.obstacle_columns(occupied, grid, top), truth, near)
             disparity = sgbm_disparity(left[i], right[i], params)
+            sgbm = disparity_voxels(disparity, camera, grid).astype(bool)
+            columns["sgbm"].add(M.obstacle_columns(sgbm, grid, top), truth, near)
+            columns["lift | sgbm"].add(M.obstacle_columns(occupied | sgbm, grid, top), truth, near)
             for v in args.min_votes:
                 cut = seen_through(occupied, disparity, camera, grid, min_votes=v)
                 carved[v]["phantom"] += int((cut & ~real).sum())
                 carved[v]["real"] += int((cut & real).sum())
                 columns[f"carved, {v} of 9 votes"].add(M.obstacle_columns(occupied & ~cut, grid, top), truth, near)
+                if v == args.min_votes[0]:
+                    columns[f"carved ({v} votes) | sgbm"].add(M.obstacle_columns((occupied & ~cut) | sgbm, grid, top),
+                                                             truth, near)
     reader.close()
     results = {"data": args.data, "checkpoint": args.checkpoint, "split": args.split, "frames": len(jobs),
                "frame_stride": args.frame_stride, "max_range_m": NEAR, "voxels_below_top": voxels,
@@ -74,7 +89,7 @@ def main() -> None:
         print(f"carved with {v} of 9 votes: {c['phantom'] / max(1, voxels['phantom']):.3f} of the phantoms, "
               f"{c['real'] / max(1, voxels['real']):.3f} of the real ones")
     for name, c in columns.items():
-        print(f"columns ≤ {NEAR} m, {name:24s} precision {c.precision:.3f}  recall {c.recall:.3f}")
+        print(f"columns ≤ {NEAR} m, {name:26s} precision {c.precision:.3f}  recall {c.recall:.3f}")
     if args.out:
         with open(args.out, "w") as f:
             json.dump(results, f, indent=1)

@@ -37,6 +37,7 @@ from stereonav.policy.configuration import PolicyConfig
 if TYPE_CHECKING:
     from stereonav.expert.guidance import PathGuide
     from stereonav.geometry.fusion import GridFusion
+    from stereonav.perception.sgbm import SGBMParams
 
 def _make_guide(method: str, cfg, camera: CameraSpec, grid: GridSpec, odometry_noise=None,
                 guide_voxels: str = "own", overrides: dict | None = None):
@@ -143,7 +144,7 @@ class LearnedAgent:
             raise ValueError(f"{self.method!r} was trained without waypoint guidance: there is no guide to give "
                              f"{guide_voxels} voxels")
         self.guide_voxels = guide_voxels
-        self._sgbm_params = None  # sgbm-carve's matcher settings, made on first use
+        self._sgbm_params: SGBMParams | None = None  # the carving guides' matcher settings, made on first use
         if guide_options and self.guidance != "waypoint":
             raise ValueError(f"{self.method!r} was trained without waypoint guidance: it has no guide to set "
                              f"({', '.join(sorted(guide_options))})")
