@@ -381,12 +381,11 @@ def _first_episode() -> dict:
     return {"episode": load_episodes("apartment_0")[0]}
 
 
-def test_an_agreement_guide_maps_only_the_predicted_voxels_sgbm_also_holds():
-    """guide_voxels="agree": the guide's map is a PathGuide's fed (own voxels > threshold) ∧ SGBM's voxels."""
+def _untrained_lift_in_apartment_0():
+    """→ (camera, an untrained guided lift SNN at 96×54, its grid, an apartment_0 environment of 3 steps,
+    the model's 64³ probabilities of an observation, a threshold at the median of the first frame's)."""
     from stereonav.envs import PointNavEnv
-    from stereonav.expert.guidance import make_path_guide
     from stereonav.geometry.camera import CameraSpec
-    from stereonav.navigation.planner_agent import SGBMVoxels
     from stereonav.policy.agent import LearnedAgent
     from stereonav.policy.factory import build_model
 
@@ -394,18 +393,29 @@ def test_an_agreement_guide_maps_only_the_predicted_voxels_sgbm_also_holds():
     torch.manual_seed(0)
     model = build_model("snn", camera=cam, guidance="waypoint", norm="layer", voxel_decoder="lift").eval()
     grid = model.config.grid
-    sgbm = SGBMVoxels(cam, grid)
+    probe = LearnedAgent(model, cam, grid, optimize=False, bf16=False)
+
+    def own(obs) -> np.ndarray:
+        with torch.inference_mode():
+            return model.predict_voxels(probe.batch(obs))[grid.n][0].float().numpy()
+
     env = PointNavEnv("apartment_0", resolution=cam.resolution, max_steps=3)
+    # an untrained head predicts ~0.5 everywhere: its median splits the grid in two
+    threshold = float(np.median(own(env.reset(options=_first_episode())[0])))
+    return cam, model, grid, env, own, threshold
+
+
+def test_an_agreement_guide_maps_only_the_predicted_voxels_sgbm_also_holds():
+    """guide_voxels="agree": the guide's map is a PathGuide's fed (own voxels > threshold) ∧ SGBM's voxels."""
+    from stereonav.expert.guidance import make_path_guide
+    from stereonav.navigation.planner_agent import SGBMVoxels
+    from stereonav.policy.agent import LearnedAgent
+    from stereonav.policy.factory import build_model
+
+    cam, model, grid, env, own, threshold = _untrained_lift_in_apartment_0()
+    sgbm = SGBMVoxels(cam, grid)
     counts = {"sgbm": 0, "both": 0}
     try:
-        probe = LearnedAgent(model, cam, grid, optimize=False, bf16=False)
-
-        def own(obs) -> np.ndarray:
-            with torch.inference_mode():
-                return model.predict_voxels(probe.batch(obs))[grid.n][0].float().numpy()
-
-        # an untrained head predicts ~0.5 everywhere: its median splits the grid in two
-        threshold = float(np.median(own(env.reset(options=_first_episode())[0])))
         agent = LearnedAgent(model, cam, grid, guide_voxels="agree", optimize=False, bf16=False,
                              guide_options={"occupancy_threshold": threshold})
 
@@ -430,29 +440,15 @@ def test_a_carving_guide_maps_the_predicted_voxels_less_those_sgbm_sees_through(
     less :func:`~stereonav.perception.sgbm.seen_through` of SGBM's disparity of the same pair;
     "sgbm-carve-fallback" maps the same, with SGBM's map beside it (the fallback of sgbm-fallback);
     "sgbm-union-fallback" maps the carved voxels together with SGBM's, with SGBM's map beside."""
-    from stereonav.envs import PointNavEnv
     from stereonav.expert.guidance import make_path_guide
-    from stereonav.geometry.camera import CameraSpec
     from stereonav.navigation.planner_agent import SGBMVoxels
     from stereonav.perception.sgbm import SGBMParams, disparity_voxels, seen_through, sgbm_disparity
     from stereonav.policy.agent import LearnedAgent
     from stereonav.policy.factory import build_model
 
-    cam = CameraSpec(96, 54)
-    torch.manual_seed(0)
-    model = build_model("snn", camera=cam, guidance="waypoint", norm="layer", voxel_decoder="lift").eval()
-    grid = model.config.grid
-    env = PointNavEnv("apartment_0", resolution=cam.resolution, max_steps=3)
+    cam, model, grid, env, own, threshold = _untrained_lift_in_apartment_0()
     counts = {"own": 0, "kept": 0}
     try:
-        probe = LearnedAgent(model, cam, grid, optimize=False, bf16=False)
-
-        def own(obs) -> np.ndarray:
-            with torch.inference_mode():
-                return model.predict_voxels(probe.batch(obs))[grid.n][0].float().numpy()
-
-        # an untrained head predicts ~0.5 everywhere: its median splits the grid in two
-        threshold = float(np.median(own(env.reset(options=_first_episode())[0])))
         options = {"occupancy_threshold": threshold}
         agent = LearnedAgent(model, cam, grid, guide_voxels=guide_voxels, optimize=False, bf16=False,
                              guide_options=options)
