@@ -86,6 +86,13 @@ def depth_to_points(depth: np.ndarray, camera: CameraSpec, max_depth: float | No
     return np.stack([-x_cam, camera.mount_height - y_cam, z], axis=1)
 
 
+def left_pixel(x, y, z, camera: CameraSpec):
+    """Left-image pixel ``(u, v)`` of grid-frame points (x left, y up from the floor, z forward > 0), the
+    inverse of :func:`depth_to_points`: ``u = cx − fx·x / z``, ``v = cy + fy·(h − y) / z`` for a camera
+    ``h`` above the floor. Plain arithmetic, so numpy arrays and torch tensors broadcast alike."""
+    return camera.cx - camera.fx * x / z, camera.cy + camera.fy * (camera.mount_height - y) / z
+
+
 def voxelize_points(points: np.ndarray, grid: GridSpec) -> np.ndarray:
     """Occupancy (n, n, n) uint8 from grid-frame points (N, 3); the floor band is excluded."""
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)

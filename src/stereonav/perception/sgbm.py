@@ -13,7 +13,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from stereonav.geometry.camera import CameraSpec
-from stereonav.geometry.grid import GridSpec, voxelize_points
+from stereonav.geometry.grid import GridSpec, left_pixel, voxelize_points
 
 
 @dataclass
@@ -161,9 +161,8 @@ def seen_through(voxels: np.ndarray, disparity: np.ndarray, camera: CameraSpec, 
         raise ValueError(f"min_votes must be in 1..9, got {min_votes}")
     ix, iy, iz = np.nonzero(vox)
     s = grid.voxel_size
-    x, y, z = grid.x_min + (ix + 0.5) * s, (iy + 0.5) * s, (iz + 0.5) * s  # grid frame: x left, y up, z forward
-    u = camera.cx - camera.fx * x / z
-    v = camera.cy + camera.fy * (camera.mount_height - y) / z
+    x, y, z = grid.voxel_centre(ix, iy, iz)  # (3, N): x left, y up, z forward
+    u, v = left_pixel(x, y, z, camera)
     spread = (2.0 / 3.0) * 0.5 * s * camera.fx / z
     back = camera.fx * camera.baseline / (z + s / 2) - margin_px
     votes = np.zeros(len(ix), dtype=np.int64)

@@ -144,7 +144,11 @@ class LearnedAgent:
             raise ValueError(f"{self.method!r} was trained without waypoint guidance: there is no guide to give "
                              f"{guide_voxels} voxels")
         self.guide_voxels = guide_voxels
-        self._sgbm_params: SGBMParams | None = None  # the carving guides' matcher settings, made on first use
+        self._sgbm_params: SGBMParams | None = None  # the carving guides' matcher settings
+        if guide_voxels in CARVED_GUIDE_VOXELS:
+            from stereonav.perception.sgbm import SGBMParams
+
+            self._sgbm_params = SGBMParams.for_camera(camera)
         if guide_options and self.guidance != "waypoint":
             raise ValueError(f"{self.method!r} was trained without waypoint guidance: it has no guide to set "
                              f"({', '.join(sorted(guide_options))})")
@@ -244,10 +248,9 @@ class LearnedAgent:
         """→ (the own voxels less those SGBM's disparity of the same pair sees through, that disparity):
         the lift's phantoms in free space (docs/models.md, "Carving the lift's voxels with SGBM's free
         space")."""
-        from stereonav.perception.sgbm import SGBMParams, seen_through, sgbm_disparity
+        from stereonav.perception.sgbm import seen_through, sgbm_disparity
 
-        if self._sgbm_params is None:
-            self._sgbm_params = SGBMParams.for_camera(self.camera)
+        assert self._sgbm_params is not None  # set in __init__ for every carving guide
         disparity = sgbm_disparity(np.asarray(obs[LEFT]), np.asarray(obs[RIGHT]), self._sgbm_params)
         carved = grid.copy()
         carved[seen_through(grid, disparity, self.camera, self.grid)] = 0

@@ -39,7 +39,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from stereonav.geometry.camera import CameraSpec
-from stereonav.geometry.grid import GridSpec
+from stereonav.geometry.grid import GridSpec, left_pixel
 
 MATCH_CHANNELS = 16
 CORRELATION_GROUPS = 8
@@ -65,8 +65,7 @@ def projection_grid(camera: CameraSpec, grid: GridSpec, n: int, feature_size: tu
     x = (grid.x_min + c).view(n, 1, 1)  # left of the optical axis
     y = c.view(1, n, 1)  # height above the floor
     z = c.view(1, 1, n)  # forward
-    u_left = camera.cx - camera.fx * x / z  # (n, 1, n)
-    v = camera.cy + camera.fy * (camera.mount_height - y) / z  # (1, n, n)
+    u_left, v = left_pixel(x, y, z, camera)  # (n, 1, n), (1, n, n)
     u_right = u_left - camera.fx * camera.baseline / z
     u_left, u_right, v = (t.expand(n, n, n) for t in (u_left, u_right, v))
     covered_w, covered_h = w * feature_stride, h * feature_stride  # the maps may cover a padded image
