@@ -434,20 +434,25 @@ def test_an_agreement_guide_maps_only_the_predicted_voxels_sgbm_also_holds():
         LearnedAgent(build_model("gt-grid", guidance="waypoint"), guide_voxels="agree")
 
 
-@pytest.mark.parametrize("guide_voxels", ["sgbm-carve", "sgbm-carve-fallback", "sgbm-union-fallback"])
+@pytest.mark.parametrize("guide_voxels", ["sgbm-carve", "sgbm-carve-fallback", "sgbm-union-fallback",
+                                         "sgbm-near-union-fallback"])
 def test_a_carving_guide_maps_the_predicted_voxels_less_those_sgbm_sees_through(guide_voxels):
     """guide_voxels="sgbm-carve": the guide's map is an own-voxel PathGuide's fed (own voxels > threshold)
     less :func:`~stereonav.perception.sgbm.seen_through` of SGBM's disparity of the same pair;
     "sgbm-carve-fallback" maps the same, with SGBM's map beside it (the fallback of sgbm-fallback);
-    "sgbm-union-fallback" maps the carved voxels together with SGBM's, with SGBM's map beside."""
+    "sgbm-union-fallback" maps the carved voxels together with SGBM's, with SGBM's map beside;
+    "sgbm-near-union-fallback" the same with SGBM's voxels only in columns within NEAR_UNION_MAX_RANGE."""
+    from stereonav.constants import NEAR_UNION_MAX_RANGE
     from stereonav.expert.guidance import make_path_guide
+    from stereonav.geometry.grid import column_ranges
     from stereonav.navigation.planner_agent import SGBMVoxels
     from stereonav.perception.sgbm import SGBMParams, disparity_voxels, seen_through, sgbm_disparity
     from stereonav.policy.agent import LearnedAgent
     from stereonav.policy.factory import build_model
 
     cam, model, grid, env, own, threshold = _untrained_lift_in_apartment_0()
-    counts = {"own": 0, "kept": 0}
+    counts = {"own": 0, "kept": 0, "sgbm far": 0}
+    near = (column_ranges(grid) <= NEAR_UNION_MAX_RANGE)[:, None, :]  # (n, 1, n)
     try:
         options = {"occupancy_threshold": threshold}
         agent = LearnedAgent(model, cam, grid, guide_voxels=guide_voxels, optimize=False, bf16=False,
@@ -459,8 +464,12 @@ def test_a_carving_guide_maps_the_predicted_voxels_less_those_sgbm_sees_through(
             kept = mine & ~seen_through(mine, disparity, cam, grid)
             counts["own"] += int(mine.sum())
             counts["kept"] += int(kept.sum())
+            theirs = disparity_voxels(disparity, cam, grid).astype(bool)
+            counts["sgbm far"] += int((theirs & ~near).sum())
             if guide_voxels == "sgbm-union-fallback":
-                return (kept | disparity_voxels(disparity, cam, grid).astype(bool)).astype(np.uint8)
+                return (kept | theirs).astype(np.uint8)
+            if guide_voxels == "sgbm-near-union-fallback":
+                return (kept | (theirs & near)).astype(np.uint8)
             return kept.astype(np.uint8)
 
         sgbm = make_path_guide(SGBMVoxels(cam, grid), "sgbm", cam, grid, overrides=options)
@@ -469,6 +478,7 @@ def test_a_carving_guide_maps_the_predicted_voxels_less_those_sgbm_sees_through(
     finally:
         env.close()
     assert 0 < counts["kept"] < counts["own"]  # the carving drops some predicted voxels, keeps some
+    assert counts["sgbm far"] > 0  # the near union leaves out voxels the whole union holds
     if guide_voxels == "sgbm-carve":
         assert agent._second is None
     else:  # SGBM's map beside, made from the carving's disparity: the map of an SGBM guide of its own

@@ -40,11 +40,15 @@ GUIDANCES = ("none", "waypoint")
 # map has none (strict-fallback); or the agent's own voxels less those SGBM's disparity sees through
 # (sgbm-carve: free-space evidence only, it never adds a voxel), and that carved map with SGBM's path
 # where it has none (sgbm-carve-fallback), or the carved voxels together with SGBM's in one map, with
-# the same fallback (sgbm-union-fallback). eval --guide-voxels.
+# the same fallback (sgbm-union-fallback), or with only SGBM's voxels in columns within
+# NEAR_UNION_MAX_RANGE of the camera (sgbm-near-union-fallback). eval --guide-voxels.
 GUIDE_VOXELS = ("own", "ground-truth", "sgbm", "agree", "agree-map", "sgbm-fallback", "strict-fallback",
-                "sgbm-carve", "sgbm-carve-fallback", "sgbm-union-fallback")
+                "sgbm-carve", "sgbm-carve-fallback", "sgbm-union-fallback", "sgbm-near-union-fallback")
 # The guides whose own map is carved by SGBM's free space (LearnedAgent._carve).
-CARVED_GUIDE_VOXELS = ("sgbm-carve", "sgbm-carve-fallback", "sgbm-union-fallback")
+CARVED_GUIDE_VOXELS = ("sgbm-carve", "sgbm-carve-fallback", "sgbm-union-fallback", "sgbm-near-union-fallback")
+# Metres on the floor from the camera beyond which sgbm-near-union-fallback leaves SGBM's voxels out of
+# its union: SGBM's false obstacle columns grow with range, most of them past 2 m (docs/models.md).
+NEAR_UNION_MAX_RANGE = 2.0
 # The probability above which strict-fallback's second map holds a predicted voxel (the own map: the
 # guide's occupancy_threshold, 0.5); 0.7 was the best single threshold in new scenes (docs/models.md).
 STRICT_FALLBACK_THRESHOLD = 0.7

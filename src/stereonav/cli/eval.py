@@ -62,7 +62,8 @@ def configure(p: argparse.ArgumentParser) -> None:
                         "map of the agent's own voxels above 0.7 instead of SGBM's (no SGBM), sgbm-carve = the "
                         "agent's voxels less those SGBM's disparity sees through, sgbm-carve-fallback = that "
                         "carved map with sgbm-fallback's second map, sgbm-union-fallback = the carved voxels and "
-                        "SGBM's in one map, with the same second map")
+                        "SGBM's in one map, with the same second map, sgbm-near-union-fallback = the same with SGBM's "
+                        "voxels only in columns within 2 m")
     p.add_argument("--map-option", type=key_value, action="append", default=[], metavar="KEY=VALUE",
                    help="the planner, and waypoint-guided learned agents' guides: a field of the odometry-fused "
                         "map and A* over the defaults for the voxels mapped (e.g. occupancy_threshold=0.7, "

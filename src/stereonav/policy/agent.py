@@ -22,6 +22,7 @@ from stereonav.constants import (
     GOAL,
     GUIDE_VOXELS,
     LEFT,
+    NEAR_UNION_MAX_RANGE,
     RIGHT,
     STRICT_FALLBACK_THRESHOLD,
     VOXELS,
@@ -29,7 +30,7 @@ from stereonav.constants import (
 )
 from stereonav.cpu import has_amx_bf16
 from stereonav.geometry.camera import CameraSpec
-from stereonav.geometry.grid import GridSpec
+from stereonav.geometry.grid import GridSpec, column_ranges
 from stereonav.geometry.robot import RobotSpec
 from stereonav.methods import get_method, method_names
 from stereonav.policy.configuration import PolicyConfig
@@ -149,6 +150,8 @@ class LearnedAgent:
             from stereonav.perception.sgbm import SGBMParams
 
             self._sgbm_params = SGBMParams.for_camera(camera)
+        # (n, 1, n): the [x, z] columns sgbm-near-union-fallback takes SGBM's voxels from, over every height
+        self._near_columns = (column_ranges(grid) <= NEAR_UNION_MAX_RANGE)[:, None, :]
         if guide_options and self.guidance != "waypoint":
             raise ValueError(f"{self.method!r} was trained without waypoint guidance: it has no guide to set "
                              f"({', '.join(sorted(guide_options))})")
@@ -158,7 +161,7 @@ class LearnedAgent:
         stricter threshold (``strict-fallback``)."""
         if self.guidance == "waypoint":
             two_maps = guide_voxels in ("agree-map", "sgbm-fallback", "strict-fallback", "sgbm-carve-fallback",
-                                        "sgbm-union-fallback")
+                                        "sgbm-union-fallback", "sgbm-near-union-fallback")
             own = "sgbm-carve" if guide_voxels in CARVED_GUIDE_VOXELS else "own" if two_maps else guide_voxels
             self._guide = _make_guide(self.method, cfg, camera, grid, odometry_noise, own, guide_options)
             if two_maps:
@@ -222,6 +225,10 @@ class LearnedAgent:
             if self.guide_voxels == "sgbm-union-fallback":
                 # the lift's recall and SGBM's where the lift is silent (docs/models.md, "Carving")
                 grid = grid | sgbm
+            elif self.guide_voxels == "sgbm-near-union-fallback":
+                # SGBM's voxels only where its columns are still mostly right (docs/models.md, "Carving")
+                assert sgbm is not None  # a fallback guide: it has the second map
+                grid = grid | (sgbm & self._near_columns)
         if self._second is None:
             return self._guide.waypoint(obs, info, voxels=grid)
         if self.guide_voxels == "agree-map":
@@ -236,7 +243,7 @@ class LearnedAgent:
             assert voxels is not None  # _make_guide refused a method that predicts none
             second = self._second.plan_step(obs, info, voxels=_occupied(voxels, self._second.config.occupancy_threshold))
         elif sgbm is not None:
-            # sgbm-carve-fallback / sgbm-union-fallback: SGBM's map from the disparity the carving matched
+            # the carved fallbacks: SGBM's map from the disparity the carving matched
             second = self._second.plan_step(obs, info, voxels=sgbm)
         else:
             second = self._second.plan_step(obs, info)
