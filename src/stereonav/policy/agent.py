@@ -150,8 +150,13 @@ class LearnedAgent:
             from stereonav.perception.sgbm import SGBMParams
 
             self._sgbm_params = SGBMParams.for_camera(camera)
-        # (n, 1, n): the [x, z] columns sgbm-near-union-fallback takes SGBM's voxels from, over every height
-        self._near_columns = (column_ranges(grid) <= NEAR_UNION_MAX_RANGE)[:, None, :]
+        # (n, 1, n): the [x, z] columns the union guides take SGBM's voxels from, over every height (all of
+        # them for sgbm-union-fallback); None for the guides that map no union
+        self._union_columns: np.ndarray | None = None
+        if guide_voxels == "sgbm-union-fallback":
+            self._union_columns = np.ones((grid.n, 1, grid.n), dtype=bool)
+        elif guide_voxels == "sgbm-near-union-fallback":
+            self._union_columns = (column_ranges(grid) <= NEAR_UNION_MAX_RANGE)[:, None, :]
         if guide_options and self.guidance != "waypoint":
             raise ValueError(f"{self.method!r} was trained without waypoint guidance: it has no guide to set "
                              f"({', '.join(sorted(guide_options))})")
@@ -222,13 +227,11 @@ class LearnedAgent:
             grid, disparity = self._carve(obs, grid)
             if self._second is not None:
                 sgbm = disparity_voxels(disparity, self.camera, self.grid)
-            if self.guide_voxels == "sgbm-union-fallback":
-                # the lift's recall and SGBM's where the lift is silent (docs/models.md, "Carving")
-                grid = grid | sgbm
-            elif self.guide_voxels == "sgbm-near-union-fallback":
-                # SGBM's voxels only where its columns are still mostly right (docs/models.md, "Carving")
-                assert sgbm is not None  # a fallback guide: it has the second map
-                grid = grid | (sgbm & self._near_columns)
+            if self._union_columns is not None:
+                # the lift's recall and SGBM's where the lift is silent, within the range SGBM's columns are
+                # kept (docs/models.md, "Carving")
+                assert sgbm is not None  # a union guide is a fallback guide: it has the second map
+                grid = grid | (sgbm & self._union_columns)
         if self._second is None:
             return self._guide.waypoint(obs, info, voxels=grid)
         if self.guide_voxels == "agree-map":
