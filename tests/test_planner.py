@@ -328,6 +328,27 @@ def test_max_range_drops_far_voxels_from_the_map():
     assert column_ranges(GRID)[32, 50] == pytest.approx(math.hypot(0.05, 5.05))
 
 
+def test_min_range_leaves_near_voxels_off_the_map_but_lets_them_shadow_the_free_space():
+    vox = np.zeros(GRID.shape, dtype=np.uint8)
+    vox[32, 2, 5] = 1  # 0.55 m ahead, inside min_range
+    vox[32, 2, 15] = 1  # 1.55 m ahead
+    cfg = dict(miss_weight=0.5, max_range=3.0)
+    short = PlannerAgent(lambda o: vox, CAM, GRID, PlannerConfig(min_range=1.0, **cfg))
+    full = PlannerAgent(lambda o: vox, CAM, GRID, PlannerConfig(**cfg))
+    for agent in (short, full):
+        agent.observe(np.zeros(3), vox)
+    assert short.map.hits.sum() == 4 and full.map.hits.sum() == 8  # 2 × 2 cells per voxel
+    # the near voxel still stops the rays: no cell behind it along the axis is seen free
+    np.testing.assert_array_equal(short.map.misses, full.map.misses)
+    far_only = vox.copy()
+    far_only[32, 2, 5] = 0
+    unshadowed = PlannerAgent(lambda o: far_only, CAM, GRID, PlannerConfig(**cfg))
+    unshadowed.observe(np.zeros(3), far_only)
+    assert unshadowed.map.misses.sum() > short.map.misses.sum() > 0
+    with pytest.raises(ValueError, match="min_range"):
+        PlannerConfig(min_range=-0.5)
+
+
 def test_without_memory_the_map_holds_the_current_frame_only():
     vox = np.zeros(GRID.shape, dtype=np.uint8)
     vox[32, 2, 15] = 1

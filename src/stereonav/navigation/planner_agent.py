@@ -68,6 +68,11 @@ class PlannerConfig:
     """Metres from the camera beyond which a frame's columns are ignored (None: the whole grid).
     Stereo depth error grows with the square of the distance (1 px of disparity is ~0.45 m at
     3 m with our rig), so far stereo voxels are smeared along their rays."""
+    min_range: float = 0.0
+    """Metres from the camera within which a frame's obstacle columns are not mapped (they still
+    block its free-space rays). For a perception whose nearest voxels are its least precise: the
+    lift SNN's obstacle columns within 1 m of the camera in new-look scenes (docs/models.md);
+    obstacles are then mapped while farther away, and the policy reads the near ones itself."""
     plan_margins: tuple[float, ...] = (0.1, 0.05, 0.0)
     """Metres added to the radius for A*, tried in turn (the first that finds a path wins). A
     negative margin (above ``-radius``) plans through gaps narrower than the robot: for a guide whose
@@ -125,6 +130,8 @@ class PlannerConfig:
         for name in ("lookahead", "horizon", "replan_distance"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"PlannerConfig.{name} must be > 0")
+        if not self.min_range >= 0:
+            raise ValueError(f"PlannerConfig.min_range must be >= 0, got {self.min_range}")
         if self.replan_every < 1:
             raise ValueError("PlannerConfig.replan_every must be >= 1")
 
@@ -289,7 +296,8 @@ class PlannerAgent:
             near = column_ranges(self.grid) <= self.config.max_range
             cols = cols & near
         offset, res = self.camera.baseline / 2.0, self.config.map_resolution
-        hit = P.robot_to_map(pose, P.columns_to_robot_points(cols, self.grid, offset, res))
+        mapped = cols & (column_ranges(self.grid) >= self.config.min_range) if self.config.min_range > 0 else cols
+        hit = P.robot_to_map(pose, P.columns_to_robot_points(mapped, self.grid, offset, res))
         free = None
         if self.config.miss_weight > 0:
             seen = P.visible_free_columns(cols, self.grid, math.radians(self.camera.hfov_deg), self.min_clear_range)
