@@ -69,6 +69,53 @@ def test_lift_network_shapes_and_feature_size(input_scale, half):
         net(torch.randn(1, 3, 54, 128), torch.randn(1, 3, 54, 128))
 
 
+def test_plane_sweep_peaks_at_the_disparity_the_right_image_is_shifted_by():
+    """Right features = left features moved 3 cells left (a fronto-parallel surface at 3 cells of
+    disparity): every pixel whose match lies inside the right image peaks at that level."""
+    cfg = StereoVoxelNetConfig(camera=CameraSpec(96, 54), extractor_blocks=(1, 1, 1, 1), fc_hidden=16,
+                               input_scale=2, voxel_decoder="lift")
+    lift = StereoVoxelNet(cfg).lift
+    assert lift is not None and lift.match_stride == 8
+    with torch.no_grad():  # the matching map is the first 16 feature channels, as they are
+        lift.match.weight.zero_()
+        lift.match.bias.zero_()
+        lift.match.weight[:, :16, 0, 0] = torch.eye(16)
+    torch.manual_seed(0)
+    h, w = cfg.feature_size
+    feat_l = torch.randn(1, 32, h, w)
+    feat_r = torch.zeros_like(feat_l)
+    feat_r[..., :-3] = feat_l[..., 3:]  # a point at column u on the left is at u − 3 on the right
+    with torch.no_grad():
+        sweep = lift.plane_sweep(feat_l, feat_r)  # (1, L, h, w)
+    levels = lift.sweep_disparities
+    assert sweep.shape == (1, len(levels), h, w) and levels[:3] == [0.0, 4.0, 8.0] and levels[-1] == 96.0
+    peak = sweep[0, :, :, 3:].argmax(dim=0)  # columns whose match is inside the right image
+    assert bool((peak == levels.index(24.0)).all())  # 3 cells of 8 px
+    # at its own disparity a pixel's value is the mean square of its matching channels
+    assert float(sweep[0, levels.index(24.0), 2, 5]) == pytest.approx(float((feat_l[0, :16, 2, 5] ** 2).mean()), rel=1e-5)
+
+
+def test_lift_snn_disparity_loss_teaches_the_matching_channels():
+    from stereonav.constants import DEPTH, LEFT, RIGHT, VOXELS
+    from stereonav.policy.snn.modeling import SNNModel
+
+    cam = CameraSpec(96, 64)
+    cfg = SNNConfig(camera=cam, stage="perception", extractor_blocks=(1, 1, 1, 1), input_scale=2,
+                    voxel_decoder="lift", disparity_loss_weight=0.5)
+    model = SNNModel(cfg).eval()
+    torch.manual_seed(0)
+    batch = {LEFT: torch.rand(1, 3, 64, 96), RIGHT: torch.rand(1, 3, 64, 96),
+             VOXELS: (torch.rand(1, 64, 64, 64) > 0.97).to(torch.uint8), DEPTH: torch.full((1, 64, 96), 1.5)}
+    loss, logs = model(batch)
+    loss.backward()
+    assert model.perception.lift is not None and model.perception.lift.match.weight.grad is not None
+    with torch.no_grad():
+        model.config.disparity_loss_weight = 0.0
+        without, logs0 = model(batch)
+    assert "disparity_ce" in logs and "disparity_ce" not in logs0
+    assert float(loss.detach() - without) == pytest.approx(0.5 * float(logs["disparity_ce"]), rel=1e-4)
+
+
 def test_lift_is_refused_where_it_cannot_work():
     with pytest.raises(ValueError, match="voxel_decoder"):
         StereoVoxelNetConfig(voxel_decoder="mlp")
@@ -76,8 +123,6 @@ def test_lift_is_refused_where_it_cannot_work():
         StereoVoxelNetConfig(lift_half_matching=True)
     with pytest.raises(ValueError, match="64³"):
         StereoVoxelNetConfig(output_grid=16, voxel_decoder="lift")
-    with pytest.raises(ValueError, match="disparity loss"):
-        SNNConfig(voxel_decoder="lift", disparity_loss_weight=0.5)
     cfg = StereoVoxelNetConfig(voxel_decoder="lift")
     assert StereoVoxelNetConfig.from_dict(cfg.to_dict()).voxel_decoder == "lift"
     old = cfg.to_dict()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import torch
 import torch.nn.functional as F
 
@@ -58,7 +60,7 @@ PERCEPTION_LOSSES = ("iou", "iou+bce")
 
 
 def disparity_level_targets(
-    depth: torch.Tensor, fx_baseline: float, levels: list[int], feature_stride: int, size: tuple[int, int],
+    depth: torch.Tensor, fx_baseline: float, levels: Sequence[float], feature_stride: int, size: tuple[int, int],
 ) -> torch.Tensor:
     """The cost-volume level nearest each feature pixel's ground-truth disparity: (B, h, w) long.
 

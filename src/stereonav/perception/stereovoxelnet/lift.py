@@ -46,6 +46,9 @@ CORRELATION_GROUPS = 8
 CONTEXT_CHANNELS = 8
 WIDTH = 16
 FINE_CHANNELS = 4
+SWEEP_MAX_DISPARITY = 96.0
+"""Image pixels: the largest disparity of the plane sweep the matching loss reads (0.21 m away
+with f·B = 20.16 px·m at 336×188); its levels are spaced half a matching-map cell."""
 OCCUPIED_PRIOR_LOGIT = -2.0
 """Heads start at sigmoid(−2) ≈ 0.12: 1–3 % of the voxels are occupied, so a start at 0.5 spends
 the first steps only on pushing everything down."""
@@ -111,6 +114,12 @@ class VoxelLift(nn.Module):
         else:  # the matching map is the 1/2-scale one, with the deep features upsampled onto it
             left, right, _ = projection_grid(camera, grid, self.n, half_size, feature_stride // 2)
             self.match_half = nn.Conv2d(half_channels, MATCH_CHANNELS, 1)
+        self.match_size = feature_size if half_size is None else half_size
+        self.match_stride = feature_stride if half_size is None else feature_stride // 2
+        """Image pixels per matching-map cell."""
+        step = self.match_stride / 2.0
+        self.sweep_disparities = [step * i for i in range(int(SWEEP_MAX_DISPARITY / step) + 1)]
+        """Image-pixel disparities of :meth:`plane_sweep`'s levels: 0, half a cell, …, ``SWEEP_MAX_DISPARITY``."""
         coarse_left, _, coarse_inside = projection_grid(camera, grid, self.n // 2, feature_size, feature_stride)
         # Derived from the camera and grid (stored in the checkpoint), so not saved as weights.
         self.register_buffer("grid_left", left, persistent=False)
@@ -150,6 +159,31 @@ class VoxelLift(nn.Module):
             raise ValueError("this lift decoder matches on the 1/2-scale maps too; pass them")
         up = F.interpolate(match, size=self.half_size, mode="bilinear", align_corners=False)
         return up + self.match_half(half)
+
+    def plane_sweep(self, feat_l: torch.Tensor, feat_r: torch.Tensor,
+                    halves: tuple[torch.Tensor, torch.Tensor] | None = None) -> torch.Tensor:
+        """The voxels' matching measure in image space: (B, L, h_m, w_m), at every matching-map cell
+        the mean over the 16 channels of ``match_l(u, v) · match_r(u − d, v)`` for each of the L
+        :attr:`sweep_disparities` d (bilinear, zeros outside the right image).
+
+        A voxel reads the same products at its own disparity, so a loss asking each pixel's sweep
+        to peak at its true disparity (``disparity_loss_weight``) teaches the lift to match
+        instead of guessing occupancy from appearance (docs/training.md).
+        """
+        half_l, half_r = halves if halves is not None else (None, None)
+        match_l = self._matching_map(feat_l, half_l)  # (B, 16, h_m, w_m)
+        match_r = self._matching_map(feat_r, half_r)
+        b, c, h, w = match_l.shape
+        levels = len(self.sweep_disparities)
+        shift = torch.tensor(self.sweep_disparities, dtype=match_l.dtype, device=match_l.device) / self.match_stride
+        cols = torch.arange(w, dtype=match_l.dtype, device=match_l.device)
+        rows = torch.arange(h, dtype=match_l.dtype, device=match_l.device)
+        gx = (2.0 * (cols[None, :] - shift[:, None]) + 1.0) / w - 1.0  # (L, w)
+        gy = (2.0 * rows + 1.0) / h - 1.0  # (h,)
+        where = torch.stack((gx[:, None, :].expand(levels, h, w), gy[None, :, None].expand(levels, h, w)), dim=-1)
+        shifted = F.grid_sample(match_r, where.reshape(1, levels * h, w, 2).expand(b, -1, -1, -1), mode="bilinear",
+                                padding_mode="zeros", align_corners=False).view(b, c, levels, h, w)
+        return (match_l[:, :, None] * shifted).mean(dim=1)  # (B, L, h_m, w_m)
 
     def correlation(self, feat_l: torch.Tensor, feat_r: torch.Tensor,
                     halves: tuple[torch.Tensor, torch.Tensor] | None = None) -> torch.Tensor:

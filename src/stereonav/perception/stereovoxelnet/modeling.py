@@ -215,6 +215,14 @@ class StereoVoxelNet(nn.Module):
         self.decoder = VoxelDecoder(self.config.latent_dim, self.config.output_grid, self.config.output_sizes)
         _init_weights(self)
 
+    def cost_levels(self) -> tuple[list[float], int]:
+        """The disparity of each level of :meth:`forward_with_cost`'s cost maps, in cells of those
+        maps, and the image pixels per cell (what :func:`~stereonav.perception.losses.disparity_level_targets` takes)."""
+        if self.lift is not None:
+            stride = self.lift.match_stride
+            return [d / stride for d in self.lift.sweep_disparities], stride
+        return [float(v) for v in self.config.levels], self.config.feature_stride * self.config.input_scale
+
     def features(self, left: torch.Tensor, right: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Both images through the shared extractor in one batch: (B, 32, H/4s, W/4s) each, s = input_scale."""
         return self.features_with_half(left, right)[0]
@@ -237,16 +245,18 @@ class StereoVoxelNet(nn.Module):
         return self.forward_with_cost(left, right, only_finest)[0]
 
     def forward_with_cost(
-        self, left: torch.Tensor, right: torch.Tensor, only_finest: bool = False
+        self, left: torch.Tensor, right: torch.Tensor, only_finest: bool = False, sweep: bool = False
     ) -> tuple[dict[int, torch.Tensor], torch.Tensor | None]:
-        """:meth:`forward`, and the cost maps (B, L, H/4s, W/4s) an auxiliary disparity loss reads
-        (None with the lift decoder, which builds no cost volume)."""
+        """:meth:`forward`, and the cost maps (B, L, h, w) an auxiliary disparity loss reads: the
+        sparse cost volume (H/4s × W/4s) of the latent decoder, or with the lift decoder its
+        :meth:`~VoxelLift.plane_sweep` when ``sweep`` (None otherwise: it costs a pass of its own)."""
         if self.lift is not None:
             cam = self.config.camera  # the lift's sampling grids are fixed to this camera's images
             check_image_size(left, cam.height, cam.width, "left image")
             check_image_size(right, cam.height, cam.width, "right image")
             (feat_l, feat_r), halves = self.features_with_half(left, right)
-            return self.lift(feat_l, feat_r, halves, only_finest=only_finest), None
+            cost = self.lift.plane_sweep(feat_l, feat_r, halves) if sweep else None
+            return self.lift(feat_l, feat_r, halves, only_finest=only_finest), cost
         feat_l, feat_r = self.features(left, right)
         cost = self.cost_volume(feat_l, feat_r)  # (B, L, H/4s, W/4s)
         latent = self.encoder(cost)  # (B, 128)

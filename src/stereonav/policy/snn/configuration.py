@@ -52,7 +52,8 @@ class SNNConfig(PolicyConfig):
     """λ_d of an auxiliary loss on the cost volume (0 = off, the paper's): a cross-entropy asking
     each pixel's cost maps to peak at the level nearest its ground-truth disparity, so the matching
     stage is taught geometry directly instead of only through the 128-d latent (docs/training.md).
-    Training then also reads the dataset's depth images."""
+    With the ``lift`` decoder the cost maps are its plane sweep: the correlation its voxels read,
+    at every half cell of disparity. Training then also reads the dataset's depth images."""
     disparity_temperature: float = 0.1
     """The disparity loss reads ``cost / disparity_temperature`` as logits. The cost maps end in a
     BatchNorm and a ReLU, so they spread by ~0.3; at a temperature of 1 a softmax over 5 levels
@@ -68,8 +69,6 @@ class SNNConfig(PolicyConfig):
             raise ValueError(f"disparity_loss_weight must be ≥ 0, got {self.disparity_loss_weight}")
         if self.disparity_temperature <= 0:
             raise ValueError(f"disparity_temperature must be positive, got {self.disparity_temperature}")
-        if self.disparity_loss_weight > 0 and self.voxel_decoder == "lift":
-            raise ValueError("the disparity loss reads the cost volume, which the lift voxel decoder does not build")
         if self.level_weights is not None:
             self.level_weights = tuple(float(w) for w in self.level_weights)
             n_levels = len(self.perception_config().output_sizes)

@@ -54,9 +54,10 @@ class SNNModel(NavModel):
 
     def _disparity_loss(self, batch: dict, cost: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """The auxiliary cross-entropy of the cost maps (B, L, h, w) against the batch's depth."""
-        cam, net = self.config.camera, self.perception.config
-        target = disparity_level_targets(self.gt_depth(batch), cam.fx * cam.baseline, net.levels,
-                                         net.feature_stride * net.input_scale, (int(cost.shape[-2]), int(cost.shape[-1])))
+        cam = self.config.camera
+        levels, stride = self.perception.cost_levels()
+        target = disparity_level_targets(self.gt_depth(batch), cam.fx * cam.baseline, levels, stride,
+                                         (int(cost.shape[-2]), int(cost.shape[-1])))
         return disparity_level_loss(cost, target, self.config.disparity_temperature)
 
     def perceive(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor | None]:
@@ -77,7 +78,8 @@ class SNNModel(NavModel):
             loss, logs = self.policy_loss(batch, h_o)
         else:
             voxels = self.voxels(batch)  # checked before the (expensive) perception runs
-            preds, cost = self.perception.forward_with_cost(*self.stereo(batch))
+            preds, cost = self.perception.forward_with_cost(*self.stereo(batch),
+                                                            sweep=self.config.disparity_loss_weight > 0)
             bce_weight = self.config.bce_weight if self.config.perception_loss == "iou+bce" else 0.0
             loss_p, logs = multilevel_iou_loss(preds, voxels, self._level_weights(), bce_weight=bce_weight,
                                                bce_pos_weight=self.config.bce_pos_weight)
