@@ -12,7 +12,6 @@ only within ``NEAR_UNION_MAX_RANGE`` (``sgbm-near-union-fallback``'s map).
 
 from __future__ import annotations
 
-import argparse
 import json
 
 import numpy as np
@@ -20,7 +19,7 @@ from scipy.ndimage import binary_dilation
 
 from stereonav.constants import NEAR_UNION_MAX_RANGE
 from stereonav.datasets.reader import DatasetReader
-from stereonav.evaluation.perception import _load_predictor, frame_batches, frame_jobs
+from stereonav.evaluation.perception import _load_predictor, frame_batches, frame_jobs, frame_script_parser
 from stereonav.geometry.robot import RobotSpec, robot_top
 from stereonav.perception import metrics as M
 from stereonav.perception.sgbm import (
@@ -36,11 +35,7 @@ NEAR = 2.0
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("data")
-    ap.add_argument("checkpoint")
-    ap.add_argument("--split", default="all", choices=("all", "train", "val"))
-    ap.add_argument("--frame-stride", type=int, default=10)
+    ap = frame_script_parser(__doc__)
     ap.add_argument("--min-votes", type=int, nargs="+", default=[SEEN_THROUGH_MIN_VOTES, 7, 9])
     ap.add_argument("--range-bins", type=float, nargs="+", default=[0.0, 1.0, 1.5, 2.0, 2.5, 3.0],
                     help="edges (metres from the camera) of the range bins the columns are also scored in")

@@ -10,7 +10,6 @@ level, and within one level (half a cell of disparity) of it, overall and by the
 
 from __future__ import annotations
 
-import argparse
 import json
 
 import numpy as np
@@ -18,7 +17,7 @@ import torch
 
 from stereonav import constants as K
 from stereonav.datasets.reader import DatasetReader
-from stereonav.evaluation.perception import _load_model, frame_jobs
+from stereonav.evaluation.perception import _load_model, frame_jobs, frame_script_parser
 from stereonav.perception.losses import disparity_level_targets
 
 DEPTH_BINS = (0.0, 1.0, 2.0, 3.0, 100.0)
@@ -26,11 +25,7 @@ DEPTH_BINS = (0.0, 1.0, 2.0, 3.0, 100.0)
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("data")
-    ap.add_argument("checkpoint")
-    ap.add_argument("--split", default="all", choices=("all", "train", "val"))
-    ap.add_argument("--frame-stride", type=int, default=10)
+    ap = frame_script_parser(__doc__)
     ap.add_argument("--batch-size", type=int, default=8)
     ap.add_argument("--out", default=None)
     args = ap.parse_args()

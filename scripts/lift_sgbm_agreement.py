@@ -9,14 +9,13 @@ Prints one line per combination and writes the confusion counts to ``--out``.
 
 from __future__ import annotations
 
-import argparse
 import json
 
 import numpy as np
 from scipy.ndimage import binary_dilation
 
 from stereonav.datasets.reader import DatasetReader
-from stereonav.evaluation.perception import _load_predictor, frame_batches, frame_jobs
+from stereonav.evaluation.perception import _load_predictor, frame_batches, frame_jobs, frame_script_parser
 from stereonav.geometry.robot import RobotSpec, robot_top
 from stereonav.perception import metrics as M
 
@@ -37,11 +36,7 @@ def combinations(snn: np.ndarray, sgbm: np.ndarray) -> dict[str, np.ndarray]:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("data")
-    ap.add_argument("checkpoint")
-    ap.add_argument("--split", default="all", choices=("all", "train", "val"))
-    ap.add_argument("--frame-stride", type=int, default=10)
+    ap = frame_script_parser(__doc__)
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
     reader = DatasetReader(args.data)

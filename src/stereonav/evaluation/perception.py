@@ -88,6 +88,19 @@ def _load_model(checkpoint, method: str | None, camera, grid: GridSpec):
     return model.eval(), config
 
 
+def frame_script_parser(doc: str):
+    """The arguments every per-frame diagnosis script takes (``scripts/``): DATA, CHECKPOINT, and which
+    frames, ``--split`` and ``--frame-stride`` (:func:`frame_jobs`); the description is ``doc``'s first paragraph."""
+    import argparse
+
+    ap = argparse.ArgumentParser(description=doc.split("\n\n")[0])
+    ap.add_argument("data")
+    ap.add_argument("checkpoint")
+    ap.add_argument("--split", default="all", choices=("all", K.TRAIN, K.VAL))
+    ap.add_argument("--frame-stride", type=int, default=10)
+    return ap
+
+
 def frame_jobs(reader, split: str, frame_stride: int) -> list:
     """Every ``frame_stride``-th frame of the split's episodes: ``[(episode, t), ...]``."""
     if frame_stride < 1:
