@@ -240,6 +240,7 @@ class PlannerAgent:
         self.resolution = self.camera.resolution
         robot = self.config.robot
         self.top = robot_top(self.camera, robot)  # obstacles above the mast cannot be hit
+        self.column_range = column_ranges(self.grid)  # (n, n) metres from the camera to each [x, z] column
         # The floor (and anything on it) comes into view this far from the camera; closer cells
         # are never cleared, so remembered low obstacles there stay.
         self.min_clear_range = self.camera.mount_height / math.tan(math.radians(self.camera.vfov_deg) / 2)
@@ -293,10 +294,10 @@ class PlannerAgent:
         """Add one frame's voxels, seen from the odometry ``pose``, to the map."""
         cols = obstacle_columns(voxels, self.grid, self.top)
         if self.config.max_range is not None:
-            near = column_ranges(self.grid) <= self.config.max_range
+            near = self.column_range <= self.config.max_range
             cols = cols & near
         offset, res = self.camera.baseline / 2.0, self.config.map_resolution
-        mapped = cols & (column_ranges(self.grid) >= self.config.min_range) if self.config.min_range > 0 else cols
+        mapped = cols & (self.column_range >= self.config.min_range) if self.config.min_range > 0 else cols
         hit = P.robot_to_map(pose, P.columns_to_robot_points(mapped, self.grid, offset, res))
         free = None
         if self.config.miss_weight > 0:

@@ -114,7 +114,6 @@ class VoxelLift(nn.Module):
         else:  # the matching map is the 1/2-scale one, with the deep features upsampled onto it
             left, right, _ = projection_grid(camera, grid, self.n, half_size, feature_stride // 2)
             self.match_half = nn.Conv2d(half_channels, MATCH_CHANNELS, 1)
-        self.match_size = feature_size if half_size is None else half_size
         self.match_stride = feature_stride if half_size is None else feature_stride // 2
         """Image pixels per matching-map cell."""
         step = self.match_stride / 2.0
