@@ -116,11 +116,78 @@ def test_lift_snn_disparity_loss_teaches_the_matching_channels():
     assert float(loss.detach() - without) == pytest.approx(0.5 * float(logs["disparity_ce"]), rel=1e-4)
 
 
+def test_ray_evidence_reads_where_the_pixels_match_lies():
+    """A sweep that peaks at one level everywhere (a wall at that disparity): each voxel reads
+    probability ≈ 1 of the surface at its depth where its disparity is that level's, and ≈ 1 of
+    the surface beyond it where the voxel is nearer than the wall (free space), ≈ 0 where farther."""
+    cam = CameraSpec(96, 54)
+    cfg = StereoVoxelNetConfig(camera=cam, extractor_blocks=(1, 1, 1, 1), fc_hidden=16, input_scale=2,
+                               voxel_decoder="lift", lift_ray_evidence=True)
+    lift = StereoVoxelNet(cfg).lift
+    assert lift is not None
+    levels = lift.sweep_disparities
+    k, step = 2, levels[1] - levels[0]  # the wall at 8 px (0.7 m for this small camera)
+    h, w = cfg.feature_size
+    sweep = torch.zeros(1, len(levels), h, w)
+    sweep[:, k] = 100.0
+    with torch.no_grad():
+        at, beyond = lift.ray_features(sweep, 64)[0]  # (64, 64, 64) each, [x, y, z]
+    grid = GridSpec()
+    size = grid.voxel_size
+    z = (torch.arange(64, dtype=torch.float64) + 0.5) * size
+    centre = cam.fx * cam.baseline / z / step  # the level of each z slice's centre, by hand
+    back = cam.fx * cam.baseline / (z + size / 2) / step
+    # a row of voxels along the optical axis (middle x, the camera's height), where they project well inside
+    ix = int((-grid.x_min) / size)
+    iy = int(cam.mount_height / size)
+    left, _, _ = projection_grid(cam, grid, 64, (h, w), lift.match_stride)
+    well_inside = (left.view(64, 64, 64, 2)[ix, iy].abs() < 0.9).all(dim=-1)  # (64,) over z
+    centre, back, at, beyond = (t[well_inside] for t in (centre, back, at[ix, iy], beyond[ix, iy]))
+    # linear in the level between neighbours: 1 − |level − k| near the wall's level, 0 beyond one level
+    inside = centre <= len(levels) - 1
+    expected = (1.0 - (centre - k).abs()).clamp(min=0.0)
+    assert torch.allclose(at[inside].double(), expected[inside], atol=1e-3)
+    near = (back >= k + 1) & (back <= len(levels) - 1)  # nearer than the wall, back face included
+    far = centre <= k - 0.5
+    assert bool(near.any()) and bool(far.any())
+    assert float(beyond[near].min()) > 0.99
+    assert float(beyond[far].max()) < 0.01
+
+
+def test_ray_evidence_starts_as_the_plain_lift_and_learns():
+    """Its two convolutions start at zero, so a plain lift's weights give the same voxels; the
+    occupancy loss then reaches them and, through the sweep, the matching channels."""
+    cam = CameraSpec(96, 54)
+    kw = dict(camera=cam, extractor_blocks=(1, 1, 1, 1), fc_hidden=16, input_scale=2, voxel_decoder="lift")
+    plain, ray = StereoVoxelNet(StereoVoxelNetConfig(**kw)), StereoVoxelNet(StereoVoxelNetConfig(**kw, lift_ray_evidence=True))
+    missing = ray.load_state_dict(plain.state_dict(), strict=False).missing_keys
+    assert sorted(missing) == ["lift.ray32.bias", "lift.ray32.weight", "lift.ray64.bias", "lift.ray64.weight",
+                               "lift.ray_log_scale"]
+    left, right = torch.rand(1, 3, 54, 96), torch.rand(1, 3, 54, 96)
+    plain.eval(), ray.eval()
+    with torch.no_grad():
+        a, b = plain(left, right), ray(left, right)
+    assert all(torch.equal(a[s], b[s]) for s in a)
+    ray.train()
+    out, sweep = ray.forward_with_cost(left, right, sweep=True)
+    assert sweep is not None and sweep.shape[1] == len(ray.lift.sweep_disparities)
+    out[64].mean().backward()
+    lift = ray.lift
+    assert float(lift.ray64.weight.grad.abs().sum()) > 0 and float(lift.ray32.weight.grad.abs().sum()) > 0
+    # the evidence is differentiable in the sweep, so the occupancy loss also trains the matching
+    cost = sweep.detach().requires_grad_()
+    (lift.ray_features(cost, 32) * torch.rand(1, 2, 32, 32, 32)).sum().backward()
+    assert cost.grad is not None and float(cost.grad.abs().sum()) > 0
+    assert lift.ray_log_scale.grad is not None
+
+
 def test_lift_is_refused_where_it_cannot_work():
     with pytest.raises(ValueError, match="voxel_decoder"):
         StereoVoxelNetConfig(voxel_decoder="mlp")
     with pytest.raises(ValueError, match="lift_half_matching"):
         StereoVoxelNetConfig(lift_half_matching=True)
+    with pytest.raises(ValueError, match="lift_ray_evidence"):
+        StereoVoxelNetConfig(lift_ray_evidence=True)
     with pytest.raises(ValueError, match="64³"):
         StereoVoxelNetConfig(output_grid=16, voxel_decoder="lift")
     cfg = StereoVoxelNetConfig(voxel_decoder="lift")

@@ -67,6 +67,11 @@ class StereoVoxelNetConfig:
     1×1 convolution: at ``input_scale`` 2 a 64³ voxel at 2 m shifts the right image by 1/16 of a
     1/4-scale cell, and 1/8 of a 1/2-scale one."""
 
+    lift_ray_evidence: bool = False
+    """With ``lift``: each voxel also reads, from its pixel's plane sweep made a distribution over
+    disparity, the probability that the surface is at its depth and that it lies beyond it
+    (free-space evidence that does not depend on the texture's look; ``lift.py``, docs/models.md)."""
+
     def __post_init__(self) -> None:
         if isinstance(self.camera, dict):
             self.camera = CameraSpec.from_dict(self.camera)
@@ -91,6 +96,8 @@ class StereoVoxelNetConfig:
             raise ValueError("the lift voxel decoder draws 64³ grids: it needs output_grid 64 and a 64³ grid")
         if self.lift_half_matching and self.voxel_decoder != "lift":
             raise ValueError("lift_half_matching needs voxel_decoder 'lift'")
+        if self.lift_ray_evidence and self.voxel_decoder != "lift":
+            raise ValueError("lift_ray_evidence needs voxel_decoder 'lift'")
         if self.plane_step < 1:
             raise ValueError(f"plane_step must be ≥ 1, got {self.plane_step}")
 
@@ -134,6 +141,7 @@ class StereoVoxelNetConfig:
             "latent_norm": self.latent_norm,
             "voxel_decoder": self.voxel_decoder,
             "lift_half_matching": self.lift_half_matching,
+            "lift_ray_evidence": self.lift_ray_evidence,
         }
 
     @classmethod

@@ -30,6 +30,21 @@ resolution, the same number of samples.
 
 The 64³ head reads the 64³ correlation itself, so depth is resolved at the finest voxel even
 though the 3-D convolutions run at 32³ and 16³ (the costly part of a 3-D network on a CPU).
+
+With ``ray_evidence`` each voxel also reads where its pixel's own match lies along the ray. The
+:meth:`VoxelLift.plane_sweep` at every matching-map cell is turned into a distribution over its
+disparity levels (softmax at a learnt temperature), and each voxel samples two numbers from it at
+its pixel: the probability that the surface is at the voxel's disparity, and the probability
+that it lies beyond the voxel's back face (the line of sight runs through the voxel: free-space
+evidence). A voxel's own correlation says how alike the two images are there, which a texture
+can make high along a whole ray; these two say whether the voxel's depth beats the other depths
+of its ray, which does not depend on the texture's look. Both enter through zero-initialised 1×1
+convolutions (at the stem and at the 64³ head), so a checkpoint without them loads and starts
+from the same outputs::
+
+    sweep (L, h_m, w_m) ─softmax over L─► p;  beyond[ℓ] = Σ_{j<ℓ} p_j
+    at the 32³ / 64³ centres: p at the centre's disparity, beyond at its back face's ► (2, n³)
+      32³ └─ 1×1 ─► + stem input;   64³ └─ 1×1 ─► + 64³ logits
 """
 
 from __future__ import annotations
@@ -49,6 +64,9 @@ FINE_CHANNELS = 4
 SWEEP_MAX_DISPARITY = 96.0
 """Image pixels: the largest disparity of the plane sweep the matching loss reads (0.21 m away
 with f·B = 20.16 px·m at 336×188); its levels are spaced half a matching-map cell."""
+RAY_TEMPERATURE = 0.3
+"""Start of the learnt temperature of ``ray_evidence``'s softmax over the sweep: the matching loss's
+(docs/training.md, "Teaching the lift to match")."""
 OCCUPIED_PRIOR_LOGIT = -2.0
 """Heads start at sigmoid(−2) ≈ 0.12: 1–3 % of the voxels are occupied, so a start at 0.5 spends
 the first steps only on pushing everything down."""
@@ -82,6 +100,29 @@ def projection_grid(camera: CameraSpec, grid: GridSpec, n: int, feature_size: tu
     return normalised(u_left), normalised(u_right), inside
 
 
+def ray_grids(camera: CameraSpec, grid: GridSpec, n: int, left: torch.Tensor, disparities: list[float]
+              ) -> tuple[torch.Tensor, torch.Tensor]:
+    """``grid_sample`` coordinates (1, n, n, n, 3) into a (B, C, L, h, w) volume over the sweep's L
+    levels, for the ``n³`` centres: at each centre's left pixel (``left``, :func:`projection_grid`'s)
+    and at the level of its centre's disparity, and at the level of its back face's
+    (``fx·B / (z + s/2)``), both as fractional level indices (``align_corners=False``)."""
+    size = grid.extent / n
+    z = (torch.arange(n, dtype=torch.float64) + 0.5) * size
+    step = disparities[1] - disparities[0]
+    levels = len(disparities)
+
+    def level_coord(depth: torch.Tensor) -> torch.Tensor:
+        index = (camera.fx * camera.baseline / depth - disparities[0]) / step  # fractional level
+        return ((2.0 * index + 1.0) / levels - 1.0).float()
+
+    uv = left.view(n, n, n, 2)  # [x, y, z] order: projection_grid's rows are x·n + y
+    grids = []
+    for depth in (z, z + size / 2):
+        g = level_coord(depth).view(1, 1, n, 1).expand(n, n, n, 1)
+        grids.append(torch.cat((uv, g), dim=-1)[None])
+    return grids[0], grids[1]
+
+
 def _conv3(cin: int, cout: int, stride: int = 1) -> nn.Sequential:
     return nn.Sequential(nn.Conv3d(cin, cout, 3, stride, 1, bias=False), nn.BatchNorm3d(cout), nn.ReLU(inplace=True))
 
@@ -100,10 +141,15 @@ class VoxelLift(nn.Module):
     grid_right: torch.Tensor
     grid_left_coarse: torch.Tensor
     in_view_coarse: torch.Tensor
+    ray_at64: torch.Tensor
+    ray_beyond64: torch.Tensor
+    ray_at32: torch.Tensor
+    ray_beyond32: torch.Tensor
     coords: torch.Tensor
 
     def __init__(self, camera: CameraSpec, grid: GridSpec, feature_size: tuple[int, int], feature_stride: int,
-                 channels: int, half_size: tuple[int, int] | None = None, half_channels: int = 32):
+                 channels: int, half_size: tuple[int, int] | None = None, half_channels: int = 32,
+                 ray_evidence: bool = False):
         super().__init__()
         if grid.n != 64:
             raise ValueError(f"the lift decoder draws a 64³ grid, got a {grid.n}³ grid spec")
@@ -140,6 +186,22 @@ class VoxelLift(nn.Module):
         self.up_fine = nn.ConvTranspose3d(WIDTH, FINE_CHANNELS, 2, 2)
         self.head16, self.head32 = _head(2 * WIDTH), _head(WIDTH)
         self.head64 = _head(FINE_CHANNELS + CORRELATION_GROUPS)
+        self.ray_evidence = ray_evidence
+        if ray_evidence:
+            coarse_match_left, _, _ = (projection_grid(camera, grid, self.n // 2, half_size, feature_stride // 2)
+                                       if half_size is not None else (coarse_left, None, None))
+            at64, beyond64 = ray_grids(camera, grid, self.n, left, self.sweep_disparities)
+            at32, beyond32 = ray_grids(camera, grid, self.n // 2, coarse_match_left, self.sweep_disparities)
+            for name, t in (("ray_at64", at64), ("ray_beyond64", beyond64), ("ray_at32", at32),
+                            ("ray_beyond32", beyond32)):
+                self.register_buffer(name, t, persistent=False)
+            self.ray_log_scale = nn.Parameter(torch.tensor(float(-torch.log(torch.tensor(RAY_TEMPERATURE)))))
+            self.ray32 = nn.Conv3d(2, CORRELATION_GROUPS + CONTEXT_CHANNELS, 1)
+            self.ray64 = nn.Conv3d(2, 1, 1)
+            for conv in (self.ray32, self.ray64):  # start as the decoder without them
+                nn.init.zeros_(conv.weight)
+                assert conv.bias is not None
+                nn.init.zeros_(conv.bias)
 
     def _sample(self, feat: torch.Tensor, where: torch.Tensor, n: int) -> torch.Tensor:
         """(B, C, h, w) sampled at (n·n, n, 2) → (B, C, n, n, n); zeros outside the image."""
@@ -170,8 +232,10 @@ class VoxelLift(nn.Module):
         instead of guessing occupancy from appearance (docs/training.md).
         """
         half_l, half_r = halves if halves is not None else (None, None)
-        match_l = self._matching_map(feat_l, half_l)  # (B, 16, h_m, w_m)
-        match_r = self._matching_map(feat_r, half_r)
+        return self._sweep(self._matching_map(feat_l, half_l), self._matching_map(feat_r, half_r))
+
+    def _sweep(self, match_l: torch.Tensor, match_r: torch.Tensor) -> torch.Tensor:
+        """:meth:`plane_sweep` of the two matching maps (B, 16, h_m, w_m)."""
         b, c, h, w = match_l.shape
         levels = len(self.sweep_disparities)
         shift = torch.tensor(self.sweep_disparities, dtype=match_l.dtype, device=match_l.device) / self.match_stride
@@ -187,28 +251,64 @@ class VoxelLift(nn.Module):
     def correlation(self, feat_l: torch.Tensor, feat_r: torch.Tensor,
                     halves: tuple[torch.Tensor, torch.Tensor] | None = None) -> torch.Tensor:
         """Group-wise correlation of the two images' features at every 64³ voxel: (B, 8, 64, 64, 64)."""
-        n = self.n
         half_l, half_r = halves if halves is not None else (None, None)
-        match_l = self._sample(self._matching_map(feat_l, half_l), self.grid_left, n)  # (B, 16, 64, 64, 64)
-        match_r = self._sample(self._matching_map(feat_r, half_r), self.grid_right, n)
+        return self._correlation(self._matching_map(feat_l, half_l), self._matching_map(feat_r, half_r))
+
+    def _correlation(self, map_l: torch.Tensor, map_r: torch.Tensor) -> torch.Tensor:
+        """:meth:`correlation` of the two matching maps (B, 16, h_m, w_m)."""
+        n = self.n
+        match_l = self._sample(map_l, self.grid_left, n)  # (B, 16, 64, 64, 64)
+        match_r = self._sample(map_r, self.grid_right, n)
         b = match_l.shape[0]
         prod = (match_l * match_r).view(b, CORRELATION_GROUPS, MATCH_CHANNELS // CORRELATION_GROUPS, n, n, n)
         return prod.mean(dim=2)
+
+    def ray_features(self, sweep: torch.Tensor, n: int) -> torch.Tensor:
+        """(B, L, h_m, w_m) sweep → (B, 2, n, n, n): per voxel, the probability that its pixel's
+        surface is at the voxel's disparity, and that it lies beyond the voxel's back face
+        (``ray_evidence``; zeros outside the image)."""
+        p = torch.softmax(sweep * self.ray_log_scale.exp(), dim=1)  # (B, L, h_m, w_m)
+        beyond = torch.cumsum(p, dim=1) - p  # mass at smaller disparities: farther than the level
+        at_grid, beyond_grid = (self.ray_at64, self.ray_beyond64) if n == self.n else (self.ray_at32, self.ray_beyond32)
+        b = sweep.shape[0]
+
+        def sample(volume: torch.Tensor, where: torch.Tensor) -> torch.Tensor:
+            return F.grid_sample(volume[:, None], where.expand(b, -1, -1, -1, -1), mode="bilinear",
+                                 padding_mode="zeros", align_corners=False)  # (B, 1, n, n, n)
+
+        return torch.cat((sample(p, at_grid), sample(beyond, beyond_grid)), dim=1)
 
     def forward(self, feat_l: torch.Tensor, feat_r: torch.Tensor,
                 halves: tuple[torch.Tensor, torch.Tensor] | None = None,
                 only_finest: bool = False) -> dict[int, torch.Tensor]:
         """Deep features (B, C, h, w) of each image (and, with half matching, their 1/2-scale maps)."""
-        corr = self.correlation(feat_l, feat_r, halves)  # (B, 8, 64³)
+        return self.forward_with_sweep(feat_l, feat_r, halves, only_finest)[0]
+
+    def forward_with_sweep(self, feat_l: torch.Tensor, feat_r: torch.Tensor,
+                           halves: tuple[torch.Tensor, torch.Tensor] | None = None, only_finest: bool = False,
+                           sweep: bool = False) -> tuple[dict[int, torch.Tensor], torch.Tensor | None]:
+        """:meth:`forward`, and the :meth:`plane_sweep` (B, L, h_m, w_m) when ``sweep`` (None otherwise;
+        a decoder with ``ray_evidence`` computes it anyway, once for both)."""
+        half_l, half_r = halves if halves is not None else (None, None)
+        map_l, map_r = self._matching_map(feat_l, half_l), self._matching_map(feat_r, half_r)  # (B, 16, h_m, w_m)
+        cost = self._sweep(map_l, map_r) if sweep or self.ray_evidence else None
+        corr = self._correlation(map_l, map_r)  # (B, 8, 64³)
         context = self._sample(self.context(feat_l), self.grid_left_coarse, self.n // 2)  # (B, 8, 32³)
         where = torch.cat((self.coords, self.in_view_coarse), dim=1)  # (1, 4, 32³)
-        a = self.stem(torch.cat((F.avg_pool3d(corr, 2), context), dim=1) + self.position(where))  # (B, 16, 32³)
+        stem_in = torch.cat((F.avg_pool3d(corr, 2), context), dim=1) + self.position(where)  # (B, 16, 32³)
+        if self.ray_evidence:
+            assert cost is not None
+            stem_in = stem_in + self.ray32(self.ray_features(cost, self.n // 2))
+        a = self.stem(stem_in)  # (B, 16, 32³)
         coarse = self.down(a)  # (B, 32, 16³)
         mid = self.refine(self.up(coarse) + a)  # (B, 16, 32³)
         logits64 = self.head64(torch.cat((self.up_fine(mid), corr), dim=1))  # (B, 1, 64³)
+        if self.ray_evidence:
+            assert cost is not None
+            logits64 = logits64 + self.ray64(self.ray_features(cost, self.n))
         outs = {64: torch.sigmoid(logits64).squeeze(1)}
         if not only_finest:
             p16 = torch.sigmoid(self.head16(coarse)).squeeze(1)
             outs = {8: F.max_pool3d(p16[:, None], 2).squeeze(1), 16: p16,
                     32: torch.sigmoid(self.head32(mid)).squeeze(1), **outs}
-        return outs
+        return outs, cost if sweep else None

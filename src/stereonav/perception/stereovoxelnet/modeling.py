@@ -207,7 +207,8 @@ class StereoVoxelNet(nn.Module):
             half = self.config.half_feature_size if self.config.lift_half_matching else None
             self.lift = VoxelLift(self.config.camera, self.config.grid, self.config.feature_size,
                                   self.config.feature_stride * self.config.input_scale, PRECONV_CHANNELS,
-                                  half_size=half, half_channels=HALF_CHANNELS)
+                                  half_size=half, half_channels=HALF_CHANNELS,
+                                  ray_evidence=self.config.lift_ray_evidence)
             return
         self.cost_volume = SparseCostVolume(levels)
         self.encoder = CostEncoder(len(levels), self.config.latent_dim, self.config.encoder_pool,
@@ -255,8 +256,7 @@ class StereoVoxelNet(nn.Module):
             check_image_size(left, cam.height, cam.width, "left image")
             check_image_size(right, cam.height, cam.width, "right image")
             (feat_l, feat_r), halves = self.features_with_half(left, right)
-            cost = self.lift.plane_sweep(feat_l, feat_r, halves) if sweep else None
-            return self.lift(feat_l, feat_r, halves, only_finest=only_finest), cost
+            return self.lift.forward_with_sweep(feat_l, feat_r, halves, only_finest=only_finest, sweep=sweep)
         feat_l, feat_r = self.features(left, right)
         cost = self.cost_volume(feat_l, feat_r)  # (B, L, H/4s, W/4s)
         latent = self.encoder(cost)  # (B, 128)

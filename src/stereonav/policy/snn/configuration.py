@@ -41,6 +41,9 @@ class SNNConfig(PolicyConfig):
     correlation of the stereo features where it projects; docs/models.md)."""
     lift_half_matching: bool = False
     """With the ``lift`` decoder: also match on the extractor's 1/2-scale map (twice the disparity resolution)."""
+    lift_ray_evidence: bool = False
+    """With the ``lift`` decoder: each voxel also reads whether its depth is where its pixel's plane
+    sweep peaks, and whether the sweep sees beyond it (free space; docs/models.md)."""
     perception_loss: str = "iou"
     """L_p: ``iou`` (the paper's multi-level soft IoU) or ``iou+bce`` (plus a positive-weighted
     binary cross-entropy on every level, for the 1–3 % occupancy)."""
@@ -90,4 +93,5 @@ class SNNConfig(PolicyConfig):
             latent_norm=self.latent_norm,
             voxel_decoder=self.voxel_decoder,
             lift_half_matching=self.lift_half_matching,
+            lift_ray_evidence=self.lift_ray_evidence,
         )
