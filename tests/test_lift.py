@@ -197,7 +197,8 @@ def test_lift_is_refused_where_it_cannot_work():
     assert StereoVoxelNetConfig.from_dict(old).voxel_decoder == "latent"
 
 
-def test_lift_snn_exports_to_onnx_with_parity(tmp_path):
+@pytest.mark.parametrize("ray_evidence", [False, True])
+def test_lift_snn_exports_to_onnx_with_parity(tmp_path, ray_evidence):
     pytest.importorskip("onnxruntime")
     import numpy as np
 
@@ -207,7 +208,12 @@ def test_lift_snn_exports_to_onnx_with_parity(tmp_path):
 
     torch.manual_seed(0)
     model = build_model("snn", camera=CameraSpec(96, 54), guidance="waypoint", head="classification", norm="layer",
-                        voxel_decoder="lift", extractor_blocks=(1, 1, 1, 1), input_scale=2).eval()
+                        voxel_decoder="lift", extractor_blocks=(1, 1, 1, 1), input_scale=2,
+                        lift_ray_evidence=ray_evidence).eval()
+    if ray_evidence:  # read the evidence (its convolutions start at zero)
+        with torch.no_grad():
+            model.perception.lift.ray64.weight.fill_(0.5)
+            model.perception.lift.ray32.weight.normal_()
     rng = np.random.default_rng(1)
     batch = {K.LEFT: torch.from_numpy(rng.integers(0, 255, (1, 54, 96, 3), dtype=np.uint8)),
              K.RIGHT: torch.from_numpy(rng.integers(0, 255, (1, 54, 96, 3), dtype=np.uint8)),
