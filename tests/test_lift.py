@@ -224,3 +224,31 @@ def test_lift_snn_exports_to_onnx_with_parity(tmp_path, ray_evidence):
         h_t, v_t = model.perceive(batch)
     h_o, v_o = OnnxModel(tmp_path / "onnx").perceive(batch)
     assert torch.allclose(h_t, h_o, atol=1e-3) and torch.allclose(v_t, v_o, atol=1e-3)
+
+
+def test_ray_evidence_checkpoint_script_carves_the_voxels_its_own_sweep_sees_through(tmp_path, monkeypatch):
+    """scripts/ray_evidence_checkpoint.py: the same weights, ray evidence on at the set weights, so
+    the 64³ voxels can only lose probability (beyond ≥ 0, at-weight 0) and the coarser heads keep theirs."""
+    import runpy
+    import sys
+    from pathlib import Path
+
+    from stereonav.policy.checkpoint import load_checkpoint, save_checkpoint
+    from stereonav.policy.factory import build_model
+
+    torch.manual_seed(0)
+    kw = dict(camera=CameraSpec(96, 54), voxel_decoder="lift", extractor_blocks=(1, 1, 1, 1), input_scale=2)
+    model = build_model("snn", **kw).eval()
+    save_checkpoint(tmp_path / "plain.pt", model, model.config, "snn")
+    script = Path(__file__).resolve().parents[1] / "scripts" / "ray_evidence_checkpoint.py"
+    monkeypatch.setattr(sys, "argv", [str(script), str(tmp_path / "plain.pt"), str(tmp_path / "ray.pt"),
+                                      "--beyond-weight", "4"])
+    runpy.run_path(str(script), run_name="__main__")
+    ray, cfg, _ = load_checkpoint(tmp_path / "ray.pt", expected_method="snn")
+    assert cfg.lift_ray_evidence and ray.perception.lift.ray64.weight.flatten().tolist() == [0.0, -4.0]
+    left, right = torch.rand(1, 3, 54, 96), torch.rand(1, 3, 54, 96)
+    with torch.no_grad():
+        a, b = model.perception(left, right), ray.eval().perception(left, right)
+    assert torch.equal(a[32], b[32]) and bool((b[64] <= a[64] + 1e-6).all()) and bool((b[64] < a[64] - 1e-3).any())
+    with pytest.raises(SystemExit, match="exists"):  # never overwrites
+        runpy.run_path(str(script), run_name="__main__")

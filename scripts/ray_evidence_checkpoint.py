@@ -1,0 +1,55 @@
+"""A lift SNN checkpoint with ray evidence read at set weights (docs/training.md, "Free space from
+the lift's own matching"): the source checkpoint's weights, ``lift_ray_evidence`` on, and the 64³
+logits moved by ``at_weight · P(surface at the voxel) − beyond_weight · P(surface beyond it)``;
+the 32³ stem's ray convolution stays at zero. With ``beyond_weight`` 4 a voxel whose pixel's sweep
+puts all its mass beyond it loses 4 of logit: the network carves its own voxels with its own
+matching, as ``--guide-voxels sgbm-carve`` does with SGBM's. Nothing is trained.
+
+    python scripts/ray_evidence_checkpoint.py SOURCE.pt OUT.pt [--beyond-weight 4] [--at-weight 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from pathlib import Path
+
+import torch
+
+from stereonav.policy.checkpoint import load_checkpoint, read_checkpoint, save_checkpoint
+from stereonav.policy.factory import build_model
+from stereonav.train.run import init_weights
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("source", type=Path, help="a lift SNN checkpoint (model.pt of a run, or the shipped one)")
+    ap.add_argument("out", type=Path)
+    ap.add_argument("--beyond-weight", type=float, default=4.0,
+                    help="logit taken from a voxel per unit of its pixel's sweep mass beyond it")
+    ap.add_argument("--at-weight", type=float, default=0.0,
+                    help="logit added per unit of its pixel's sweep mass at its disparity")
+    args = ap.parse_args()
+    if args.out.exists():
+        raise SystemExit(f"{args.out} exists; choose another path")
+    _, config, _ = load_checkpoint(args.source, expected_method="snn")
+    if config.voxel_decoder != "lift":
+        raise SystemExit(f"{args.source} has the {config.voxel_decoder!r} voxel decoder; ray evidence needs the lift")
+    config = dataclasses.replace(config, lift_ray_evidence=True)
+    model = build_model("snn", config, pretrained=False)
+    got = init_weights(model, args.source, "snn")
+    if got["skipped"]:
+        raise SystemExit(f"{args.source}: tensors of another shape ({', '.join(got['skipped'][:3])}, ...)")
+    lift = model.perception.lift
+    with torch.no_grad():
+        lift.ray64.weight.view(-1)[:] = torch.tensor([args.at_weight, -args.beyond_weight])
+    extra = {**read_checkpoint(args.source).get("extra", {}),
+             "ray_evidence_set": {"source": str(args.source), "at_weight": args.at_weight,
+                                  "beyond_weight": args.beyond_weight}}
+    save_checkpoint(args.out, model, config, "snn", extra=extra)
+    print(f"wrote {args.out}: {args.source} with ray evidence, 64³ logits + {args.at_weight:g}·P(at) "
+          f"− {args.beyond_weight:g}·P(beyond)")
+
+
+if __name__ == "__main__":
+    main()
