@@ -16,9 +16,8 @@ from pathlib import Path
 
 import torch
 
-from stereonav.policy.checkpoint import load_checkpoint, read_checkpoint, save_checkpoint
+from stereonav.policy.checkpoint import load_checkpoint, save_checkpoint
 from stereonav.policy.factory import build_model
-from stereonav.train.run import init_weights
 
 
 def main() -> None:
@@ -32,18 +31,19 @@ def main() -> None:
     args = ap.parse_args()
     if args.out.exists():
         raise SystemExit(f"{args.out} exists; choose another path")
-    _, config, _ = load_checkpoint(args.source, expected_method="snn")
+    source, config, source_extra = load_checkpoint(args.source, expected_method="snn")
     if config.voxel_decoder != "lift":
         raise SystemExit(f"{args.source} has the {config.voxel_decoder!r} voxel decoder; ray evidence needs the lift")
     config = dataclasses.replace(config, lift_ray_evidence=True)
     model = build_model("snn", config, pretrained=False)
-    got = init_weights(model, args.source, "snn")
-    if got["skipped"]:
-        raise SystemExit(f"{args.source}: tensors of another shape ({', '.join(got['skipped'][:3])}, ...)")
+    # every source tensor loads (a shape mismatch raises); only the ray path's own are new
+    unexpected = model.load_state_dict(source.state_dict(), strict=False).unexpected_keys
+    if unexpected:
+        raise SystemExit(f"{args.source}: tensors this lift does not have ({', '.join(unexpected[:3])}, ...)")
     lift = model.perception.lift
     with torch.no_grad():
         lift.ray64.weight.view(-1)[:] = torch.tensor([args.at_weight, -args.beyond_weight])
-    extra = {**read_checkpoint(args.source).get("extra", {}),
+    extra = {**source_extra,
              "ray_evidence_set": {"source": str(args.source), "at_weight": args.at_weight,
                                   "beyond_weight": args.beyond_weight}}
     save_checkpoint(args.out, model, config, "snn", extra=extra)

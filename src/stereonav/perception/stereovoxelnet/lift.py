@@ -267,10 +267,19 @@ class VoxelLift(nn.Module):
         """(B, L, h_m, w_m) sweep → (B, 2, n, n, n): per voxel, the probability that its pixel's
         surface is at the voxel's disparity, and that it lies beyond the voxel's back face
         (``ray_evidence``; zeros outside the image)."""
-        p = torch.softmax(sweep * self.ray_log_scale.exp(), dim=1)  # (B, L, h_m, w_m)
-        beyond = torch.cumsum(p, dim=1) - p  # mass at smaller disparities: farther than the level
+        return self._sample_ray(self._ray_distribution(sweep), n)
+
+    def _ray_distribution(self, sweep: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(B, L, h_m, w_m) sweep → (p, beyond), each (B, L, h_m, w_m): the softmax over the levels, and
+        the mass at smaller disparities than each level (farther than it)."""
+        p = torch.softmax(sweep * self.ray_log_scale.exp(), dim=1)
+        return p, torch.cumsum(p, dim=1) - p
+
+    def _sample_ray(self, distribution: tuple[torch.Tensor, torch.Tensor], n: int) -> torch.Tensor:
+        """:meth:`_ray_distribution`'s (p, beyond) sampled at the ``n³`` centres → (B, 2, n, n, n)."""
+        p, beyond = distribution
         at_grid, beyond_grid = (self.ray_at64, self.ray_beyond64) if n == self.n else (self.ray_at32, self.ray_beyond32)
-        b = sweep.shape[0]
+        b = p.shape[0]
 
         def sample(volume: torch.Tensor, where: torch.Tensor) -> torch.Tensor:
             return F.grid_sample(volume[:, None], where.expand(b, -1, -1, -1, -1), mode="bilinear",
@@ -296,16 +305,17 @@ class VoxelLift(nn.Module):
         context = self._sample(self.context(feat_l), self.grid_left_coarse, self.n // 2)  # (B, 8, 32³)
         where = torch.cat((self.coords, self.in_view_coarse), dim=1)  # (1, 4, 32³)
         stem_in = torch.cat((F.avg_pool3d(corr, 2), context), dim=1) + self.position(where)  # (B, 16, 32³)
+        ray = None
         if self.ray_evidence:
             assert cost is not None
-            stem_in = stem_in + self.ray32(self.ray_features(cost, self.n // 2))
+            ray = self._ray_distribution(cost)  # once for the 32³ and the 64³ samples
+            stem_in = stem_in + self.ray32(self._sample_ray(ray, self.n // 2))
         a = self.stem(stem_in)  # (B, 16, 32³)
         coarse = self.down(a)  # (B, 32, 16³)
         mid = self.refine(self.up(coarse) + a)  # (B, 16, 32³)
         logits64 = self.head64(torch.cat((self.up_fine(mid), corr), dim=1))  # (B, 1, 64³)
-        if self.ray_evidence:
-            assert cost is not None
-            logits64 = logits64 + self.ray64(self.ray_features(cost, self.n))
+        if ray is not None:
+            logits64 = logits64 + self.ray64(self._sample_ray(ray, self.n))
         outs = {64: torch.sigmoid(logits64).squeeze(1)}
         if not only_finest:
             p16 = torch.sigmoid(self.head16(coarse)).squeeze(1)
