@@ -99,3 +99,13 @@ def test_killed_evaluation_leaves_no_worker(tmp_path):
     written = read_records(out / EPISODES_FILE)
     assert 1 <= len(written) < 12 and all(line.endswith("\n") for line in
                                           (out / EPISODES_FILE).read_text().splitlines(keepends=True))
+
+
+def test_a_worker_runs_opencv_and_torch_on_one_thread_each():
+    # K workers on K cores: each worker's own thread pools would oversubscribe them (SGBM runs in every worker).
+    probe = ("import os, cv2, torch; cv2.setNumThreads(4); torch.set_num_threads(4); "
+             "from stereonav.pipeline.eval_pool import _init_eval_worker; _init_eval_worker(os.getppid()); "
+             "print(cv2.getNumThreads(), torch.get_num_threads())")
+    out = subprocess.run([sys.executable, "-c", probe], cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["1", "1"]

@@ -64,6 +64,11 @@ def _init_eval_worker(parent_pid: int) -> None:
     import torch
 
     torch.set_num_threads(1)  # K workers already fill K cores
+    import cv2
+
+    # SGBM guides and baselines run OpenCV in every worker; its own pool would put 2K threads on K cores.
+    # StereoSGBM's disparities do not depend on the thread count, so this changes speed only.
+    cv2.setNumThreads(1)
 
 
 def evaluate_pool(agent_args: dict, method: str, scenes: list[str], episodes_per_scene: int, out_dir: Path,
