@@ -671,3 +671,65 @@ def test_a_depth_baseline_s_guide_maps_the_voxels_of_its_predicted_depth(method)
             assert unguided.perceive(agent.batch(obs))[1] is None  # no guide, no voxels to compute
     finally:
         env.close()
+
+
+def _closed_box(grid: GridSpec) -> np.ndarray:
+    """A closed 1 m box of voxels round a point 2 m straight ahead: no path to it."""
+    box = _wall_voxels(grid, 1.5, -0.5, 0.5) | _wall_voxels(grid, 2.5, -0.5, 0.5)
+    s = grid.voxel_size
+    iz0, iz1 = int(1.5 / s), int(2.5 / s) + 2
+    for x in (-0.5, 0.5):
+        ix = int((x - grid.x_min) / s)
+        box[ix:ix + 2, 1:8, iz0:iz1] = 1
+    return box
+
+
+@pytest.mark.parametrize("token", [False, True])
+def test_a_guide_without_a_path_gives_the_straight_line_or_the_no_path_token(token):
+    from stereonav.expert.guidance import NO_PATH_WAYPOINT
+
+    grid = GridSpec()
+    guide = PathGuide(GroundTruthVoxels(), grid=grid, config=PlannerConfig(), no_path_token=token)
+    pose = {"pose": np.zeros(3)}
+    goal = np.array([2.0, 1.0, 0.0], np.float32)  # 2 m straight ahead, inside the box
+    guide.reset(pose)
+    free = guide.waypoint({K.VOXELS: np.zeros(grid.shape, np.uint8), K.GOAL: goal}, pose)
+    assert guide.path is not None and free[0] == pytest.approx(0.4, abs=0.02)  # a path: the same either way
+    guide.reset(pose)
+    wp = guide.waypoint({K.VOXELS: _closed_box(grid), K.GOAL: goal}, pose)
+    assert guide.path is None
+    if token:
+        assert np.array_equal(wp, NO_PATH_WAYPOINT)
+    else:  # on the straight line to the goal, pulled back short of the wall 1.5 m ahead
+        assert wp[1] == pytest.approx(1.0, abs=1e-3) and 0 < wp[0] < 1.5
+    near = np.array([0.1, 1.0, 0.0], np.float32)  # inside stop_distance: the goal itself, path or not
+    assert np.allclose(guide.waypoint({K.VOXELS: _closed_box(grid), K.GOAL: near}, pose), near)
+
+
+def test_waypoint_dropout_hides_that_share_of_waypoints_in_training_only():
+    from stereonav.policy.factory import build_model
+
+    model = build_model("gt-grid", policy_grid=16, guidance="waypoint", norm="layer", waypoint_dropout=0.25)
+    n = 4000
+    batch = {K.GOAL: torch.tensor([[2.0, 1.0, 0.0]]).repeat(n, 1), K.WAYPOINT: torch.tensor([[0.4, 0.0, 1.0]]).repeat(n, 1)}
+    torch.manual_seed(0)
+    hidden = (model.train().goal(batch)[:, 3:] == 0).all(dim=1).float().mean().item()
+    assert hidden == pytest.approx(0.25, abs=0.03)  # 3σ of a binomial share over 4,000 samples
+    assert torch.equal(model.eval().goal(batch)[:, 3:], batch[K.WAYPOINT])  # deployment reads the guide's
+    with pytest.raises(ValueError, match="waypoint_dropout"):
+        build_model("gt-grid", guidance="none", waypoint_dropout=0.25)
+    with pytest.raises(ValueError, match="waypoint_dropout"):
+        build_model("gt-grid", guidance="waypoint", waypoint_dropout=1.0)
+
+
+@pytest.mark.parametrize("dropout", [0.0, 0.25])
+def test_a_policy_trained_with_waypoint_dropout_gets_guides_that_give_the_no_path_token(dropout):
+    from stereonav.policy.agent import LearnedAgent
+    from stereonav.policy.factory import build_model
+
+    model = build_model("snn", guidance="waypoint", norm="layer", waypoint_dropout=dropout)
+    for guide_voxels in ("own", "sgbm-fallback"):
+        agent = LearnedAgent(model, guide_voxels=guide_voxels, optimize=False, bf16=False)
+        guides = [g for g in (agent._guide, agent._second) if g is not None]
+        assert len(guides) == (2 if guide_voxels == "sgbm-fallback" else 1)
+        assert all(g.no_path_token == (dropout > 0) for g in guides)

@@ -35,7 +35,11 @@ from stereonav.navigation.geodesic import farthest_visible, inflate
 from stereonav.navigation.occupancy import OccupancyMap
 from stereonav.navigation.planner_agent import PlannerAgent, PlannerConfig, planner_config
 
-__all__ = ["GUIDANCES", "PathGuide", "expert_waypoints", "make_path_guide"]
+__all__ = ["GUIDANCES", "NO_PATH_WAYPOINT", "PathGuide", "expert_waypoints", "make_path_guide"]
+
+NO_PATH_WAYPOINT = np.zeros(3, dtype=np.float32)
+"""The waypoint while A* has no path, for a policy trained with ``waypoint_dropout``: (0, 0, 0),
+which no real waypoint is, as cos² θ + sin² θ = 1 for every point."""
 
 
 def expert_waypoints(occupancy_map: OccupancyMap, start, goal_xy, poses, expert_config=None) -> np.ndarray:
@@ -64,14 +68,17 @@ class PathGuide(PlannerAgent):
     ``target_rule``: the :class:`~stereonav.expert.agent.ExpertConfig` whose ``lookahead``,
     ``min_lookahead`` and ``los_margin`` make the target (default: the expert's defaults, so that
     deployment waypoints mean what the training ones meant).
+    ``no_path_token``: while A* has no path, the waypoint is :data:`NO_PATH_WAYPOINT` instead of a
+    point on the straight line to the goal (for a policy trained with ``waypoint_dropout``).
     """
 
     def __init__(self, perception: Callable[[dict], np.ndarray] | None, camera=None, grid=None,
-                 config: PlannerConfig | None = None, target_rule=None) -> None:
+                 config: PlannerConfig | None = None, target_rule=None, no_path_token: bool = False) -> None:
         from stereonav.expert.agent import ExpertConfig
 
         super().__init__(perception, camera, grid, config)
         self.target_rule = target_rule or ExpertConfig()
+        self.no_path_token = bool(no_path_token)
 
     def act(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
         raise TypeError("PathGuide gives waypoints (waypoint()), not actions; use PlannerAgent to drive")
@@ -122,9 +129,12 @@ class PathGuide(PlannerAgent):
 
     def aim(self, pose: np.ndarray, goal: np.ndarray, occ: OccupancyMap | None) -> np.ndarray:
         """(3,) float32 ``(d, cos θ, sin θ)``: the waypoint of a :meth:`plan_step`, in the robot frame
-        (the goal itself inside ``stop_distance``; the straight line to it while A* has no path)."""
+        (the goal itself inside ``stop_distance``; while A* has no path, the straight line to it, or
+        :data:`NO_PATH_WAYPOINT` with ``no_path_token``)."""
         if occ is None:
             return goal_in_robot_frame(pose, goal)
+        if self.path is None and self.no_path_token:
+            return NO_PATH_WAYPOINT.copy()
         path = self.path if self.path is not None else np.stack([pose[:2], goal])
         return goal_in_robot_frame(pose, self.target_on(occ, pose, path))
 
@@ -146,11 +156,13 @@ class PathGuide(PlannerAgent):
 
 def make_path_guide(perception: Callable[[dict], np.ndarray] | None, source: str, camera=None,
                     grid=None, odometry_noise: tuple[float, float] | None = None,
-                    overrides: dict[str, Any] | None = None) -> PathGuide:
+                    overrides: dict[str, Any] | None = None, no_path_token: bool = False) -> PathGuide:
     """A :class:`PathGuide` with the planner's settings for voxels from ``source`` (gt, sgbm, snn).
 
     ``perception`` None: the caller passes each step's voxels to :meth:`PathGuide.waypoint`.
     ``odometry_noise``: ``PlannerConfig.odometry_noise`` (None: exact odometry).
-    ``overrides``: :class:`PlannerConfig` fields over the source's defaults (:func:`planner_config`)."""
+    ``overrides``: :class:`PlannerConfig` fields over the source's defaults (:func:`planner_config`).
+    ``no_path_token``: as for :class:`PathGuide`."""
     extra: dict[str, Any] = {} if odometry_noise is None else {"odometry_noise": tuple(odometry_noise)}
-    return PathGuide(perception, camera, grid, planner_config(source, {**(overrides or {}), **extra}))
+    return PathGuide(perception, camera, grid, planner_config(source, {**(overrides or {}), **extra}),
+                     no_path_token=no_path_token)

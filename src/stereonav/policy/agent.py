@@ -42,7 +42,11 @@ if TYPE_CHECKING:
 
 def _make_guide(method: str, cfg, camera: CameraSpec, grid: GridSpec, odometry_noise=None,
                 guide_voxels: str = "own", overrides: dict | None = None):
-    from stereonav.expert.guidance import make_path_guide
+    from stereonav.expert.guidance import make_path_guide as _make_path_guide
+
+    def make_path_guide(*args, **kwargs):
+        # a policy trained with waypoint_dropout reads the no-path token while its guide has no path
+        return _make_path_guide(*args, no_path_token=getattr(cfg, "waypoint_dropout", 0.0) > 0, **kwargs)
 
     guide = get_method(method).guide
     if guide is None:

@@ -78,7 +78,8 @@ class NavModel(nn.Module):
         return left, right
 
     def goal(self, batch: dict) -> torch.Tensor:
-        """(B, 3) goal, or (B, 6) goal ‖ waypoint under waypoint guidance (stereonav.expert.guidance)."""
+        """(B, 3) goal, or (B, 6) goal ‖ waypoint under waypoint guidance (stereonav.expert.guidance);
+        in training, ``waypoint_dropout`` of the waypoints are the no-path token (0, 0, 0)."""
         goal = require(batch, GOAL).float().to(self._device())
         if goal.ndim != 2 or goal.shape[1] != 3:
             raise ValueError(f"{GOAL} must be (B, 3) = (d, cos θ, sin θ), got shape {tuple(goal.shape)}")
@@ -86,6 +87,10 @@ class NavModel(nn.Module):
             waypoint = require(batch, WAYPOINT).float().to(self._device())
             if waypoint.shape != goal.shape:
                 raise ValueError(f"{WAYPOINT} must be (B, 3) like {GOAL}, got shape {tuple(waypoint.shape)}")
+            if self.training and self.config.waypoint_dropout > 0:
+                # the no-path token the guide gives while its A* has no path (PathGuide.aim)
+                keep = torch.rand(waypoint.shape[0], 1, device=waypoint.device) >= self.config.waypoint_dropout
+                waypoint = waypoint * keep  # (B, 3)
             goal = torch.cat((goal, waypoint), dim=1)  # (B, 6)
         return goal
 

@@ -54,6 +54,11 @@ class PolicyConfig:
     short way along a path to the goal: the expert's target in training, the planner's A* on the
     odometry-fused map of the method's own voxels at deployment; :mod:`stereonav.expert.guidance`).
     For the methods with voxels: ``gt-grid``, ``snn`` (its 64³ policy grid) and ``sgbm``."""
+    waypoint_dropout: float = 0.0
+    """Under waypoint guidance: the fraction of training samples whose waypoint is replaced by the
+    no-path token (0, 0, 0), which the guide then gives while its A* has no path, instead of the
+    straight line to the goal (docs/policy.md, "When the guide has no path"). 0: never, and the
+    guide gives the straight line."""
     alpha: float = 0.1
     """Weight of the behaviour-cloning MSE in the joint loss L = L_p + α·L_o."""
     stage: str = "policy"
@@ -80,6 +85,10 @@ class PolicyConfig:
 
         if self.guidance not in GUIDANCES:
             raise ValueError(f"unknown guidance {self.guidance!r}; choose one of {', '.join(GUIDANCES)}")
+        if not 0.0 <= self.waypoint_dropout < 1.0:
+            raise ValueError(f"waypoint_dropout is a fraction of samples in [0, 1), got {self.waypoint_dropout}")
+        if self.waypoint_dropout and self.guidance != "waypoint":
+            raise ValueError(f"waypoint_dropout drops the waypoint of waypoint guidance; guidance is {self.guidance!r}")
         if self.stage not in self.stages:
             raise ValueError(f"stage {self.stage!r} is not one of {self.stages} for method {self.method!r}")
 
