@@ -86,6 +86,17 @@ def test_path_guide_leads_round_a_wall_it_sees(side):
         guide.act(obs, {"pose": np.zeros(3)})
 
 
+def _closed_box(grid: GridSpec) -> np.ndarray:
+    """A closed 1 m box of voxels round a point 2 m straight ahead: no path to it."""
+    box = _wall_voxels(grid, 1.5, -0.5, 0.5) | _wall_voxels(grid, 2.5, -0.5, 0.5)
+    s = grid.voxel_size
+    iz0, iz1 = int(1.5 / s), int(2.5 / s) + 2
+    for x in (-0.5, 0.5):
+        ix = int((x - grid.x_min) / s)
+        box[ix:ix + 2, 1:8, iz0:iz1] = 1
+    return box
+
+
 @pytest.mark.parametrize("clear", [False, True])
 def test_a_guide_that_clears_its_map_when_no_path_forgets_a_phantom_seen_once(clear):
     grid = GridSpec()
@@ -94,13 +105,7 @@ def test_a_guide_that_clears_its_map_when_no_path_forgets_a_phantom_seen_once(cl
     guide.reset(pose)
     goal = np.array([2.0, 1.0, 0.0], np.float32)  # 2 m straight ahead
     # one frame draws a closed 1 m box round the goal (a phantom: the next frames show nothing there)
-    box = _wall_voxels(grid, 1.5, -0.5, 0.5) | _wall_voxels(grid, 2.5, -0.5, 0.5)
-    s = grid.voxel_size
-    iz0, iz1 = int(1.5 / s), int(2.5 / s) + 2
-    for x in (-0.5, 0.5):
-        ix = int((x - grid.x_min) / s)
-        box[ix:ix + 2, 1:8, iz0:iz1] = 1
-    guide.waypoint({K.VOXELS: box, K.GOAL: goal}, pose)
+    guide.waypoint({K.VOXELS: _closed_box(grid), K.GOAL: goal}, pose)
     assert guide.path is None  # no way in, with or without clearing: this frame itself holds the box
     empty = {K.VOXELS: np.zeros(grid.shape, np.uint8), K.GOAL: goal}
     for _ in range(guide.config.replan_every):  # to the next (periodic) replan
@@ -672,16 +677,6 @@ def test_a_depth_baseline_s_guide_maps_the_voxels_of_its_predicted_depth(method)
     finally:
         env.close()
 
-
-def _closed_box(grid: GridSpec) -> np.ndarray:
-    """A closed 1 m box of voxels round a point 2 m straight ahead: no path to it."""
-    box = _wall_voxels(grid, 1.5, -0.5, 0.5) | _wall_voxels(grid, 2.5, -0.5, 0.5)
-    s = grid.voxel_size
-    iz0, iz1 = int(1.5 / s), int(2.5 / s) + 2
-    for x in (-0.5, 0.5):
-        ix = int((x - grid.x_min) / s)
-        box[ix:ix + 2, 1:8, iz0:iz1] = 1
-    return box
 
 
 @pytest.mark.parametrize("token", [False, True])
