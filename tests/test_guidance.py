@@ -678,7 +678,6 @@ def test_a_depth_baseline_s_guide_maps_the_voxels_of_its_predicted_depth(method)
         env.close()
 
 
-
 @pytest.mark.parametrize("token", [False, True])
 def test_a_guide_without_a_path_gives_the_straight_line_or_the_no_path_token(token):
     from stereonav.expert.guidance import NO_PATH_WAYPOINT

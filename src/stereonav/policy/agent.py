@@ -42,22 +42,21 @@ if TYPE_CHECKING:
 
 def _make_guide(method: str, cfg, camera: CameraSpec, grid: GridSpec, odometry_noise=None,
                 guide_voxels: str = "own", overrides: dict | None = None):
-    from stereonav.expert.guidance import make_path_guide as _make_path_guide
+    from stereonav.expert.guidance import make_path_guide
 
-    def make_path_guide(*args, **kwargs):
-        # a policy trained with waypoint_dropout reads the no-path token while its guide has no path
-        return _make_path_guide(*args, no_path_token=getattr(cfg, "waypoint_dropout", 0.0) > 0, **kwargs)
-
+    # every guide of this agent: a policy trained with waypoint_dropout reads the no-path token
+    # while its guide has no path
+    common = {"odometry_noise": odometry_noise, "no_path_token": getattr(cfg, "waypoint_dropout", 0.0) > 0}
     guide = get_method(method).guide
     if guide is None:
         raise ValueError(f"waypoint guidance maps voxels, which {method!r} does not produce; it works for "
                          f"{', '.join(method_names(lambda m: m.guide is not None))}")
     if guide_voxels == "ground-truth":
-        return make_path_guide(None, "gt", camera, grid, odometry_noise=odometry_noise, overrides=overrides)
+        return make_path_guide(None, "gt", camera, grid, **common, overrides=overrides)
     from stereonav.navigation.planner_agent import SGBMVoxels
 
     if guide_voxels == "sgbm":
-        return make_path_guide(SGBMVoxels(camera, grid), "sgbm", camera, grid, odometry_noise=odometry_noise,
+        return make_path_guide(SGBMVoxels(camera, grid), "sgbm", camera, grid, **common,
                                overrides=overrides)
     if not get_method(method).ground_truth_grid and cfg.policy_grid != grid.n:
         raise ValueError(f"waypoint guidance maps the predicted {grid.n}³ voxels; this model's policy reads "
@@ -67,7 +66,7 @@ def _make_guide(method: str, cfg, camera: CameraSpec, grid: GridSpec, odometry_n
             raise ValueError(f"a strict-fallback guide maps predicted voxels at a stricter threshold; {method!r} "
                              "predicts none")
         # the agent's own voxels at the stricter threshold (LearnedAgent._waypoint thresholds them)
-        return make_path_guide(None, guide, camera, grid, odometry_noise=odometry_noise,
+        return make_path_guide(None, guide, camera, grid, **common,
                                overrides={**(overrides or {}), "occupancy_threshold": STRICT_FALLBACK_THRESHOLD})
     if guide_voxels in CARVED_GUIDE_VOXELS and get_method(method).ground_truth_grid:
         raise ValueError(f"a carving guide maps predicted voxels less those SGBM sees through; {method!r} "
@@ -76,9 +75,9 @@ def _make_guide(method: str, cfg, camera: CameraSpec, grid: GridSpec, odometry_n
         if get_method(method).ground_truth_grid:
             raise ValueError(f"an agreement guide maps predicted voxels that SGBM confirms; {method!r} predicts none")
         # its perception is SGBM's, ANDed with the agent's own voxels each step (LearnedAgent._waypoint)
-        return make_path_guide(SGBMVoxels(camera, grid), "sgbm", camera, grid, odometry_noise=odometry_noise,
+        return make_path_guide(SGBMVoxels(camera, grid), "sgbm", camera, grid, **common,
                                overrides=overrides)
-    return make_path_guide(None, guide, camera, grid, odometry_noise=odometry_noise, overrides=overrides)
+    return make_path_guide(None, guide, camera, grid, **common, overrides=overrides)
 
 
 def _occupied(voxels: torch.Tensor, threshold: float) -> np.ndarray:
