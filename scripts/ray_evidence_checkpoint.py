@@ -5,7 +5,11 @@ the 32³ stem's ray convolution stays at zero. With ``beyond_weight`` 4 a voxel 
 puts all its mass beyond it loses 4 of logit: the network carves its own voxels with its own
 matching, as ``--guide-voxels sgbm-carve`` does with SGBM's. Nothing is trained.
 
-    python scripts/ray_evidence_checkpoint.py SOURCE.pt OUT.pt [--beyond-weight 4] [--at-weight 0]
+With ``--census`` the same two weights are set on the census evidence instead (``lift_census_evidence``:
+the census matching cost of the gray images, which nothing learns), and the learnt sweep's, if the
+source reads it, keep theirs.
+
+    python scripts/ray_evidence_checkpoint.py SOURCE.pt OUT.pt [--beyond-weight 4] [--at-weight 0] [--census]
 """
 
 from __future__ import annotations
@@ -28,13 +32,15 @@ def main() -> None:
                     help="logit taken from a voxel per unit of its pixel's sweep mass beyond it")
     ap.add_argument("--at-weight", type=float, default=0.0,
                     help="logit added per unit of its pixel's sweep mass at its disparity")
+    ap.add_argument("--census", action="store_true",
+                    help="set the weights of the census evidence (turned on) instead of the learnt sweep's")
     args = ap.parse_args()
     if args.out.exists():
         raise SystemExit(f"{args.out} exists; choose another path")
     source, config, source_extra = load_checkpoint(args.source, expected_method="snn")
     if config.voxel_decoder != "lift":
         raise SystemExit(f"{args.source} has the {config.voxel_decoder!r} voxel decoder; ray evidence needs the lift")
-    config = dataclasses.replace(config, lift_ray_evidence=True)
+    config = dataclasses.replace(config, **{"lift_census_evidence" if args.census else "lift_ray_evidence": True})
     model = build_model("snn", config, pretrained=False)
     # every source tensor loads (a shape mismatch raises); only the ray path's own are new
     unexpected = model.load_state_dict(source.state_dict(), strict=False).unexpected_keys
@@ -42,12 +48,14 @@ def main() -> None:
         raise SystemExit(f"{args.source}: tensors this lift does not have ({', '.join(unexpected[:3])}, ...)")
     lift = model.perception.lift
     with torch.no_grad():
-        lift.ray64.weight.view(-1)[:] = torch.tensor([args.at_weight, -args.beyond_weight])
+        (lift.census64 if args.census else lift.ray64).weight.view(-1)[:] = torch.tensor([args.at_weight,
+                                                                                          -args.beyond_weight])
+    evidence = "census_evidence" if args.census else "ray_evidence"
     extra = {**source_extra,
-             "ray_evidence_set": {"source": str(args.source), "at_weight": args.at_weight,
-                                  "beyond_weight": args.beyond_weight}}
+             f"{evidence}_set": {"source": str(args.source), "at_weight": args.at_weight,
+                                 "beyond_weight": args.beyond_weight}}
     save_checkpoint(args.out, model, config, "snn", extra=extra)
-    print(f"wrote {args.out}: {args.source} with ray evidence, 64³ logits + {args.at_weight:g}·P(at) "
+    print(f"wrote {args.out}: {args.source} with {evidence.replace('_', ' ')}, 64³ logits + {args.at_weight:g}·P(at) "
           f"− {args.beyond_weight:g}·P(beyond)")
 
 

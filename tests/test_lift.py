@@ -197,8 +197,8 @@ def test_lift_is_refused_where_it_cannot_work():
     assert StereoVoxelNetConfig.from_dict(old).voxel_decoder == "latent"
 
 
-@pytest.mark.parametrize("ray_evidence", [False, True])
-def test_lift_snn_exports_to_onnx_with_parity(tmp_path, ray_evidence):
+@pytest.mark.parametrize(("ray_evidence", "census_evidence"), [(False, False), (True, False), (True, True)])
+def test_lift_snn_exports_to_onnx_with_parity(tmp_path, ray_evidence, census_evidence):
     pytest.importorskip("onnxruntime")
     import numpy as np
 
@@ -209,11 +209,15 @@ def test_lift_snn_exports_to_onnx_with_parity(tmp_path, ray_evidence):
     torch.manual_seed(0)
     model = build_model("snn", camera=CameraSpec(96, 54), guidance="waypoint", head="classification", norm="layer",
                         voxel_decoder="lift", extractor_blocks=(1, 1, 1, 1), input_scale=2,
-                        lift_ray_evidence=ray_evidence).eval()
+                        lift_ray_evidence=ray_evidence, lift_census_evidence=census_evidence).eval()
     if ray_evidence:  # read the evidence (its convolutions start at zero)
         with torch.no_grad():
             model.perception.lift.ray64.weight.fill_(0.5)
             model.perception.lift.ray32.weight.normal_()
+    if census_evidence:
+        with torch.no_grad():
+            model.perception.lift.census64.weight.view(-1)[:] = torch.tensor([2.0, -4.0])
+            model.perception.lift.census32.weight.normal_()
     rng = np.random.default_rng(1)
     batch = {K.LEFT: torch.from_numpy(rng.integers(0, 255, (1, 54, 96, 3), dtype=np.uint8)),
              K.RIGHT: torch.from_numpy(rng.integers(0, 255, (1, 54, 96, 3), dtype=np.uint8)),

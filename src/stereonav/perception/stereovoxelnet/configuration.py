@@ -71,6 +71,10 @@ class StereoVoxelNetConfig:
     """With ``lift``: each voxel also reads, from its pixel's plane sweep made a distribution over
     disparity, the probability that the surface is at its depth and that it lies beyond it
     (free-space evidence that does not depend on the texture's look; ``lift.py``, docs/models.md)."""
+    lift_census_evidence: bool = False
+    """With ``lift``: each voxel also reads the same two probabilities from a census matching cost of
+    the gray images, which nothing learns and a new look does not fool (``lift.py``,
+    ``perception/census.py``, docs/models.md)."""
 
     def __post_init__(self) -> None:
         if isinstance(self.camera, dict):
@@ -98,6 +102,8 @@ class StereoVoxelNetConfig:
             raise ValueError("lift_half_matching needs voxel_decoder 'lift'")
         if self.lift_ray_evidence and self.voxel_decoder != "lift":
             raise ValueError("lift_ray_evidence needs voxel_decoder 'lift'")
+        if self.lift_census_evidence and self.voxel_decoder != "lift":
+            raise ValueError("lift_census_evidence needs voxel_decoder 'lift'")
         if self.plane_step < 1:
             raise ValueError(f"plane_step must be ≥ 1, got {self.plane_step}")
 
@@ -142,6 +148,7 @@ class StereoVoxelNetConfig:
             "voxel_decoder": self.voxel_decoder,
             "lift_half_matching": self.lift_half_matching,
             "lift_ray_evidence": self.lift_ray_evidence,
+            "lift_census_evidence": self.lift_census_evidence,
         }
 
     @classmethod

@@ -45,6 +45,16 @@ from the same outputs::
     sweep (L, h_m, w_m) ─softmax over L─► p;  beyond[ℓ] = Σ_{j<ℓ} p_j
     at the 32³ / 64³ centres: p at the centre's disparity, beyond at its back face's ► (2, n³)
       32³ └─ 1×1 ─► + stem input;   64³ └─ 1×1 ─► + 64³ logits
+
+With ``census_evidence`` each voxel reads the same two numbers from a second sweep that nothing
+learns: the census cost of the two gray images (:mod:`stereonav.perception.census`), on the
+images the extractor sees, at the same disparity levels and matching-map cells. A learnt feature
+matches well only in the looks it was trained on; in the novel look the census sweep peaks at the
+true level of 0.63 of the cells that hold a surface within 2 m, the learnt sweep of 0.20
+(docs/models.md). It enters through zero-initialised 1×1 convolutions of its own::
+
+    gray_l, gray_r (1, H/s, W/s) ─census 7×7, Hamming per level, 3×3-cell mean─► cost (L, h_m, w_m)
+      softmax over L of −cost / T_c ─► (p, beyond) ─► the 32³ and 64³ samples as above
 """
 
 from __future__ import annotations
@@ -55,6 +65,7 @@ from torch import nn
 
 from stereonav.geometry.camera import CameraSpec
 from stereonav.geometry.grid import GridSpec, left_pixel
+from stereonav.perception.census import census_kernels, census_sweep, census_transform
 
 MATCH_CHANNELS = 16
 CORRELATION_GROUPS = 8
@@ -67,6 +78,15 @@ with f·B = 20.16 px·m at 336×188); its levels are spaced half a matching-map 
 RAY_TEMPERATURE = 0.3
 """Start of the learnt temperature of ``ray_evidence``'s softmax over the sweep: the matching loss's
 (docs/training.md, "Teaching the lift to match")."""
+CENSUS_RADIUS = 3
+"""Census window 7×7: 48 bits per pixel."""
+CENSUS_WINDOW = 3
+"""The census cost is averaged over 3 × 3 matching-map cells around each cell (24 × 24 camera
+pixels at ``input_scale`` 2): in the novel look a single cell's peak is right for 0.53 of the
+near cells, a 3 × 3 mean's for 0.63."""
+CENSUS_TEMPERATURE = 0.05
+"""Start of the learnt temperature of ``census_evidence``'s softmax, in units of the mean Hamming
+distance (0–1)."""
 OCCUPIED_PRIOR_LOGIT = -2.0
 """Heads start at sigmoid(−2) ≈ 0.12: 1–3 % of the voxels are occupied, so a start at 0.5 spends
 the first steps only on pushing everything down."""
@@ -146,10 +166,11 @@ class VoxelLift(nn.Module):
     ray_at32: torch.Tensor
     ray_beyond32: torch.Tensor
     coords: torch.Tensor
+    census_bits: torch.Tensor
 
     def __init__(self, camera: CameraSpec, grid: GridSpec, feature_size: tuple[int, int], feature_stride: int,
                  channels: int, half_size: tuple[int, int] | None = None, half_channels: int = 32,
-                 ray_evidence: bool = False):
+                 ray_evidence: bool = False, census_evidence: bool = False, image_scale: int = 1):
         super().__init__()
         if grid.n != 64:
             raise ValueError(f"the lift decoder draws a 64³ grid, got a {grid.n}³ grid spec")
@@ -187,7 +208,8 @@ class VoxelLift(nn.Module):
         self.head16, self.head32 = _head(2 * WIDTH), _head(WIDTH)
         self.head64 = _head(FINE_CHANNELS + CORRELATION_GROUPS)
         self.ray_evidence = ray_evidence
-        if ray_evidence:
+        self.census_evidence = census_evidence
+        if ray_evidence or census_evidence:
             coarse_match_left, _, _ = (projection_grid(camera, grid, self.n // 2, half_size, feature_stride // 2)
                                        if half_size is not None else (coarse_left, None, None))
             at64, beyond64 = ray_grids(camera, grid, self.n, left, self.sweep_disparities)
@@ -195,10 +217,26 @@ class VoxelLift(nn.Module):
             for name, t in (("ray_at64", at64), ("ray_beyond64", beyond64), ("ray_at32", at32),
                             ("ray_beyond32", beyond32)):
                 self.register_buffer(name, t, persistent=False)
+        if ray_evidence:
             self.ray_log_scale = nn.Parameter(torch.tensor(float(-torch.log(torch.tensor(RAY_TEMPERATURE)))))
             self.ray32 = nn.Conv3d(2, CORRELATION_GROUPS + CONTEXT_CHANNELS, 1)
             self.ray64 = nn.Conv3d(2, 1, 1)
             for conv in (self.ray32, self.ray64):  # start as the decoder without them
+                nn.init.zeros_(conv.weight)
+                assert conv.bias is not None
+                nn.init.zeros_(conv.bias)
+        if census_evidence:
+            cell = self.match_stride / image_scale
+            shifts = [d / image_scale for d in self.sweep_disparities]
+            if cell != int(cell) or any(v != int(v) for v in shifts):
+                raise ValueError(f"census evidence needs whole-pixel cells and shifts on the 1/{image_scale} "
+                                 f"images; a matching cell is {self.match_stride} camera pixels")
+            self.census_cell, self.census_shifts = int(cell), [int(v) for v in shifts]
+            self.register_buffer("census_bits", census_kernels(CENSUS_RADIUS), persistent=False)
+            self.census_log_scale = nn.Parameter(torch.tensor(float(-torch.log(torch.tensor(CENSUS_TEMPERATURE)))))
+            self.census32 = nn.Conv3d(2, CORRELATION_GROUPS + CONTEXT_CHANNELS, 1)
+            self.census64 = nn.Conv3d(2, 1, 1)
+            for conv in (self.census32, self.census64):
                 nn.init.zeros_(conv.weight)
                 assert conv.bias is not None
                 nn.init.zeros_(conv.bias)
@@ -269,11 +307,24 @@ class VoxelLift(nn.Module):
         (``ray_evidence``; zeros outside the image)."""
         return self._sample_ray(self._ray_distribution(sweep), n)
 
-    def _ray_distribution(self, sweep: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """(B, L, h_m, w_m) sweep → (p, beyond), each (B, L, h_m, w_m): the softmax over the levels, and
-        the mass at smaller disparities than each level (farther than it)."""
-        p = torch.softmax(sweep * self.ray_log_scale.exp(), dim=1)
+    def _ray_distribution(self, sweep: torch.Tensor, log_scale: torch.Tensor | None = None
+                          ) -> tuple[torch.Tensor, torch.Tensor]:
+        """(B, L, h_m, w_m) sweep → (p, beyond), each (B, L, h_m, w_m): the softmax over the levels of
+        ``sweep · exp(log_scale)`` (the learnt ``ray_log_scale`` by default), and the mass at smaller
+        disparities than each level (farther than it)."""
+        p = torch.softmax(sweep * (self.ray_log_scale if log_scale is None else log_scale).exp(), dim=1)
         return p, torch.cumsum(p, dim=1) - p
+
+    def census_cost(self, gray_l: torch.Tensor, gray_r: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
+        """The census sweep of the two gray images (B, 1, H/s, W/s) at :attr:`sweep_disparities`, one value
+        per matching-map cell of ``size``: (B, L, h_m, w_m), the mean Hamming distance (0 = the same bits)."""
+        bits_l = census_transform(gray_l, self.census_bits)
+        bits_r = census_transform(gray_r, self.census_bits)
+        return census_sweep(bits_l, bits_r, self.census_shifts, self.census_cell, CENSUS_WINDOW, size)
+
+    def census_features(self, cost: torch.Tensor, n: int) -> torch.Tensor:
+        """:meth:`census_cost` (B, L, h_m, w_m) → (B, 2, n, n, n), as :meth:`ray_features` does with the learnt sweep."""
+        return self._sample_ray(self._ray_distribution(-cost, self.census_log_scale), n)
 
     def _sample_ray(self, distribution: tuple[torch.Tensor, torch.Tensor], n: int) -> torch.Tensor:
         """:meth:`_ray_distribution`'s (p, beyond) sampled at the ``n³`` centres → (B, 2, n, n, n)."""
@@ -289,13 +340,16 @@ class VoxelLift(nn.Module):
 
     def forward(self, feat_l: torch.Tensor, feat_r: torch.Tensor,
                 halves: tuple[torch.Tensor, torch.Tensor] | None = None,
-                only_finest: bool = False) -> dict[int, torch.Tensor]:
-        """Deep features (B, C, h, w) of each image (and, with half matching, their 1/2-scale maps)."""
-        return self.forward_with_sweep(feat_l, feat_r, halves, only_finest)[0]
+                only_finest: bool = False, gray: tuple[torch.Tensor, torch.Tensor] | None = None
+                ) -> dict[int, torch.Tensor]:
+        """Deep features (B, C, h, w) of each image (and, with half matching, their 1/2-scale maps;
+        with census evidence, the gray images the extractor saw, (B, 1, H/s, W/s) each)."""
+        return self.forward_with_sweep(feat_l, feat_r, halves, only_finest, gray=gray)[0]
 
     def forward_with_sweep(self, feat_l: torch.Tensor, feat_r: torch.Tensor,
                            halves: tuple[torch.Tensor, torch.Tensor] | None = None, only_finest: bool = False,
-                           sweep: bool = False) -> tuple[dict[int, torch.Tensor], torch.Tensor | None]:
+                           sweep: bool = False, gray: tuple[torch.Tensor, torch.Tensor] | None = None
+                           ) -> tuple[dict[int, torch.Tensor], torch.Tensor | None]:
         """:meth:`forward`, and the :meth:`plane_sweep` (B, L, h_m, w_m) when ``sweep`` (None otherwise;
         a decoder with ``ray_evidence`` computes it anyway, once for both)."""
         half_l, half_r = halves if halves is not None else (None, None)
@@ -310,12 +364,21 @@ class VoxelLift(nn.Module):
             assert cost is not None
             ray = self._ray_distribution(cost)  # once for the 32³ and the 64³ samples
             stem_in = stem_in + self.ray32(self._sample_ray(ray, self.n // 2))
+        census = None
+        if self.census_evidence:
+            if gray is None:
+                raise ValueError("this lift decoder reads census evidence; pass the gray images")
+            size = (int(map_l.shape[-2]), int(map_l.shape[-1]))
+            census = self._ray_distribution(-self.census_cost(*gray, size), self.census_log_scale)
+            stem_in = stem_in + self.census32(self._sample_ray(census, self.n // 2))
         a = self.stem(stem_in)  # (B, 16, 32³)
         coarse = self.down(a)  # (B, 32, 16³)
         mid = self.refine(self.up(coarse) + a)  # (B, 16, 32³)
         logits64 = self.head64(torch.cat((self.up_fine(mid), corr), dim=1))  # (B, 1, 64³)
         if ray is not None:
             logits64 = logits64 + self.ray64(self._sample_ray(ray, self.n))
+        if census is not None:
+            logits64 = logits64 + self.census64(self._sample_ray(census, self.n))
         outs = {64: torch.sigmoid(logits64).squeeze(1)}
         if not only_finest:
             p16 = torch.sigmoid(self.head16(coarse)).squeeze(1)

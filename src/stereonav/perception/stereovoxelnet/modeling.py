@@ -208,7 +208,9 @@ class StereoVoxelNet(nn.Module):
             self.lift = VoxelLift(self.config.camera, self.config.grid, self.config.feature_size,
                                   self.config.feature_stride * self.config.input_scale, PRECONV_CHANNELS,
                                   half_size=half, half_channels=HALF_CHANNELS,
-                                  ray_evidence=self.config.lift_ray_evidence)
+                                  ray_evidence=self.config.lift_ray_evidence,
+                                  census_evidence=self.config.lift_census_evidence,
+                                  image_scale=self.config.input_scale)
             return
         self.cost_volume = SparseCostVolume(levels)
         self.encoder = CostEncoder(len(levels), self.config.latent_dim, self.config.encoder_pool,
@@ -241,6 +243,15 @@ class StereoVoxelNet(nn.Module):
         feats = self.preconv(deep)
         return (feats[:b], feats[b:]), (half[:b], half[b:])
 
+    def gray_images(self, left: torch.Tensor, right: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The two normalised images as the extractor sees them (pooled by ``input_scale``), averaged over
+        the colour channels: (B, 1, ⌈H/s⌉, ⌈W/s⌉) each, for the lift's census evidence."""
+        gray = torch.cat((left, right), dim=0).mean(dim=1, keepdim=True)  # (2B, 1, H, W)
+        scale = self.config.input_scale
+        if scale > 1:
+            gray = F.avg_pool2d(gray, scale, ceil_mode=True)
+        return gray[: left.shape[0]], gray[left.shape[0]:]
+
     def forward(self, left: torch.Tensor, right: torch.Tensor, only_finest: bool = False) -> dict[int, torch.Tensor]:
         """Normalised (B, 3, H, W) × 2 → {size: (B, s, s, s)} probabilities in [0, 1]."""
         return self.forward_with_cost(left, right, only_finest)[0]
@@ -256,7 +267,9 @@ class StereoVoxelNet(nn.Module):
             check_image_size(left, cam.height, cam.width, "left image")
             check_image_size(right, cam.height, cam.width, "right image")
             (feat_l, feat_r), halves = self.features_with_half(left, right)
-            return self.lift.forward_with_sweep(feat_l, feat_r, halves, only_finest=only_finest, sweep=sweep)
+            gray = self.gray_images(left, right) if self.lift.census_evidence else None
+            return self.lift.forward_with_sweep(feat_l, feat_r, halves, only_finest=only_finest, sweep=sweep,
+                                                gray=gray)
         feat_l, feat_r = self.features(left, right)
         cost = self.cost_volume(feat_l, feat_r)  # (B, L, H/4s, W/4s)
         latent = self.encoder(cost)  # (B, 128)

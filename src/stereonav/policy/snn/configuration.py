@@ -44,6 +44,9 @@ class SNNConfig(PolicyConfig):
     lift_ray_evidence: bool = False
     """With the ``lift`` decoder: each voxel also reads whether its depth is where its pixel's plane
     sweep peaks, and whether the sweep sees beyond it (free space; docs/models.md)."""
+    lift_census_evidence: bool = False
+    """With the ``lift`` decoder: each voxel also reads the same from a census matching cost of the
+    gray images, fixed, not learnt, so a new look does not fool it (docs/models.md)."""
     perception_loss: str = "iou"
     """L_p: ``iou`` (the paper's multi-level soft IoU) or ``iou+bce`` (plus a positive-weighted
     binary cross-entropy on every level, for the 1–3 % occupancy)."""
@@ -94,4 +97,5 @@ class SNNConfig(PolicyConfig):
             voxel_decoder=self.voxel_decoder,
             lift_half_matching=self.lift_half_matching,
             lift_ray_evidence=self.lift_ray_evidence,
+            lift_census_evidence=self.lift_census_evidence,
         )
