@@ -20,6 +20,7 @@ from pathlib import Path
 
 import torch
 
+from stereonav.perception.stereovoxelnet.lift import CENSUS_GAIN
 from stereonav.policy.checkpoint import load_checkpoint, save_checkpoint
 from stereonav.policy.factory import build_model
 
@@ -47,9 +48,12 @@ def main() -> None:
     if unexpected:
         raise SystemExit(f"{args.source}: tensors this lift does not have ({', '.join(unexpected[:3])}, ...)")
     lift = model.perception.lift
+    weights = torch.tensor([args.at_weight, -args.beyond_weight])
     with torch.no_grad():
-        (lift.census64 if args.census else lift.ray64).weight.view(-1)[:] = torch.tensor([args.at_weight,
-                                                                                          -args.beyond_weight])
+        if args.census:  # its outputs are scaled by CENSUS_GAIN
+            lift.census64.weight.view(-1)[:] = weights / CENSUS_GAIN
+        else:
+            lift.ray64.weight.view(-1)[:] = weights
     evidence = "census_evidence" if args.census else "ray_evidence"
     extra = {**source_extra,
              f"{evidence}_set": {"source": str(args.source), "at_weight": args.at_weight,

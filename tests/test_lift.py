@@ -216,7 +216,7 @@ def test_lift_snn_exports_to_onnx_with_parity(tmp_path, ray_evidence, census_evi
             model.perception.lift.ray32.weight.normal_()
     if census_evidence:
         with torch.no_grad():
-            model.perception.lift.census64.weight.view(-1)[:] = torch.tensor([2.0, -4.0])
+            model.perception.lift.census64.weight.view(-1)[:] = torch.tensor([0.2, -0.4])
             model.perception.lift.census32.weight.normal_()
     rng = np.random.default_rng(1)
     batch = {K.LEFT: torch.from_numpy(rng.integers(0, 255, (1, 54, 96, 3), dtype=np.uint8)),

@@ -51,7 +51,8 @@ learns: the census cost of the two gray images (:mod:`stereonav.perception.censu
 images the extractor sees, at the same disparity levels and matching-map cells. A learnt feature
 matches well only in the looks it was trained on; in the novel look the census sweep peaks at the
 true level of 0.63 of the cells that hold a surface within 2 m, the learnt sweep of 0.20
-(docs/models.md). It enters through zero-initialised 1×1 convolutions of its own::
+(docs/models.md). It enters through zero-initialised 1×1 convolutions of its own, their outputs
+times :data:`CENSUS_GAIN` so that a fine-tune can move them::
 
     gray_l, gray_r (1, H/s, W/s) ─census 7×7, Hamming per level, 3×3-cell mean─► cost (L, h_m, w_m)
       softmax over L of −cost / T_c ─► (p, beyond) ─► the 32³ and 64³ samples as above
@@ -87,6 +88,11 @@ near cells, a 3 × 3 mean's for 0.63."""
 CENSUS_TEMPERATURE = 0.05
 """Start of the learnt temperature of ``census_evidence``'s softmax, in units of the mean Hamming
 distance (0–1)."""
+CENSUS_GAIN = 10.0
+"""The census convolutions' outputs are multiplied by this. Adam moves a weight by about the learning
+rate per step, whatever its gradient, so a weight that starts at zero reaches only ~0.4 in a
+fine-tune of 1,260 steps at 3·10⁻⁴: the learnt sweep's path, trained that way, was left at +0.07
+(docs/training.md). With the gain the census path moves ten times as fast."""
 OCCUPIED_PRIOR_LOGIT = -2.0
 """Heads start at sigmoid(−2) ≈ 0.12: 1–3 % of the voxels are occupied, so a start at 0.5 spends
 the first steps only on pushing everything down."""
@@ -370,7 +376,7 @@ class VoxelLift(nn.Module):
                 raise ValueError("this lift decoder reads census evidence; pass the gray images")
             size = (int(map_l.shape[-2]), int(map_l.shape[-1]))
             census = self._ray_distribution(-self.census_cost(*gray, size), self.census_log_scale)
-            stem_in = stem_in + self.census32(self._sample_ray(census, self.n // 2))
+            stem_in = stem_in + CENSUS_GAIN * self.census32(self._sample_ray(census, self.n // 2))
         a = self.stem(stem_in)  # (B, 16, 32³)
         coarse = self.down(a)  # (B, 32, 16³)
         mid = self.refine(self.up(coarse) + a)  # (B, 16, 32³)
@@ -378,7 +384,7 @@ class VoxelLift(nn.Module):
         if ray is not None:
             logits64 = logits64 + self.ray64(self._sample_ray(ray, self.n))
         if census is not None:
-            logits64 = logits64 + self.census64(self._sample_ray(census, self.n))
+            logits64 = logits64 + CENSUS_GAIN * self.census64(self._sample_ray(census, self.n))
         outs = {64: torch.sigmoid(logits64).squeeze(1)}
         if not only_finest:
             p16 = torch.sigmoid(self.head16(coarse)).squeeze(1)
