@@ -256,3 +256,15 @@ def test_ray_evidence_checkpoint_script_carves_the_voxels_its_own_sweep_sees_thr
     assert torch.equal(a[32], b[32]) and bool((b[64] <= a[64] + 1e-6).all()) and bool((b[64] < a[64] - 1e-3).any())
     with pytest.raises(SystemExit, match="exists"):  # never overwrites
         runpy.run_path(str(script), run_name="__main__")
+    # --census: the census evidence turned on at the set weights (stored divided by its gain)
+    from stereonav.perception.stereovoxelnet.lift import CENSUS_GAIN
+
+    monkeypatch.setattr(sys, "argv", [str(script), str(tmp_path / "plain.pt"), str(tmp_path / "census.pt"),
+                                      "--beyond-weight", "4", "--census"])
+    runpy.run_path(str(script), run_name="__main__")
+    census, cfg, _ = load_checkpoint(tmp_path / "census.pt", expected_method="snn")
+    assert cfg.lift_census_evidence and not cfg.lift_ray_evidence
+    assert (census.perception.lift.census64.weight.flatten() * CENSUS_GAIN).tolist() == pytest.approx([0.0, -4.0])
+    with torch.no_grad():
+        c = census.eval().perception(left, right)
+    assert torch.equal(a[32], c[32]) and bool((c[64] <= a[64] + 1e-6).all()) and bool((c[64] < a[64] - 1e-3).any())

@@ -149,6 +149,26 @@ def ray_grids(camera: CameraSpec, grid: GridSpec, n: int, left: torch.Tensor, di
     return grids[0], grids[1]
 
 
+def census_geometry(match_stride: int, disparities: list[float], image_scale: int) -> tuple[int, list[int]]:
+    """The census sweep on the 1/``image_scale`` images: pixels per matching-map cell, and the
+    whole-pixel shifts of the sweep's ``disparities`` (camera pixels)."""
+    cell = match_stride / image_scale
+    shifts = [d / image_scale for d in disparities]
+    if cell != int(cell) or any(v != int(v) for v in shifts):
+        raise ValueError(f"a census sweep needs whole-pixel cells and shifts on the 1/{image_scale} images; "
+                         f"a matching cell is {match_stride} camera pixels")
+    return int(cell), [int(v) for v in shifts]
+
+
+def census_cost_of(gray_l: torch.Tensor, gray_r: torch.Tensor, cell: int, shifts: list[int],
+                   size: tuple[int, int]) -> torch.Tensor:
+    """The lift's census sweep (B, L, h_m, w_m) of two gray images (B, 1, H/s, W/s): a 7×7 census,
+    the mean Hamming distance per level, averaged over 3 × 3 cells."""
+    kernels = census_kernels(CENSUS_RADIUS).to(gray_l)
+    return census_sweep(census_transform(gray_l, kernels), census_transform(gray_r, kernels), shifts, cell,
+                        CENSUS_WINDOW, size)
+
+
 def _conv3(cin: int, cout: int, stride: int = 1) -> nn.Sequential:
     return nn.Sequential(nn.Conv3d(cin, cout, 3, stride, 1, bias=False), nn.BatchNorm3d(cout), nn.ReLU(inplace=True))
 
@@ -172,7 +192,6 @@ class VoxelLift(nn.Module):
     ray_at32: torch.Tensor
     ray_beyond32: torch.Tensor
     coords: torch.Tensor
-    census_bits: torch.Tensor
 
     def __init__(self, camera: CameraSpec, grid: GridSpec, feature_size: tuple[int, int], feature_stride: int,
                  channels: int, half_size: tuple[int, int] | None = None, half_channels: int = 32,
@@ -232,13 +251,7 @@ class VoxelLift(nn.Module):
                 assert conv.bias is not None
                 nn.init.zeros_(conv.bias)
         if census_evidence:
-            cell = self.match_stride / image_scale
-            shifts = [d / image_scale for d in self.sweep_disparities]
-            if cell != int(cell) or any(v != int(v) for v in shifts):
-                raise ValueError(f"census evidence needs whole-pixel cells and shifts on the 1/{image_scale} "
-                                 f"images; a matching cell is {self.match_stride} camera pixels")
-            self.census_cell, self.census_shifts = int(cell), [int(v) for v in shifts]
-            self.register_buffer("census_bits", census_kernels(CENSUS_RADIUS), persistent=False)
+            self.census_cell, self.census_shifts = census_geometry(self.match_stride, self.sweep_disparities, image_scale)
             self.census_log_scale = nn.Parameter(torch.tensor(float(-torch.log(torch.tensor(CENSUS_TEMPERATURE)))))
             self.census32 = nn.Conv3d(2, CORRELATION_GROUPS + CONTEXT_CHANNELS, 1)
             self.census64 = nn.Conv3d(2, 1, 1)
@@ -324,9 +337,7 @@ class VoxelLift(nn.Module):
     def census_cost(self, gray_l: torch.Tensor, gray_r: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
         """The census sweep of the two gray images (B, 1, H/s, W/s) at :attr:`sweep_disparities`, one value
         per matching-map cell of ``size``: (B, L, h_m, w_m), the mean Hamming distance (0 = the same bits)."""
-        bits_l = census_transform(gray_l, self.census_bits)
-        bits_r = census_transform(gray_r, self.census_bits)
-        return census_sweep(bits_l, bits_r, self.census_shifts, self.census_cell, CENSUS_WINDOW, size)
+        return census_cost_of(gray_l, gray_r, self.census_cell, self.census_shifts, size)
 
     def census_features(self, cost: torch.Tensor, n: int) -> torch.Tensor:
         """:meth:`census_cost` (B, L, h_m, w_m) → (B, 2, n, n, n), as :meth:`ray_features` does with the learnt sweep."""
