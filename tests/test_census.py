@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 import torch
+from tests.test_lift import loads_with_the_same_voxels
 
 from stereonav.geometry import CameraSpec
 from stereonav.perception.census import UNMATCHED_COST, census_kernels, census_sweep, census_transform
@@ -60,14 +61,9 @@ def _small(**kw) -> StereoVoxelNetConfig:
 def test_census_evidence_starts_as_the_lift_without_it_and_learns():
     plain, census = StereoVoxelNet(_small(lift_ray_evidence=True)), StereoVoxelNet(_small(lift_ray_evidence=True,
                                                                                          lift_census_evidence=True))
-    missing = census.load_state_dict(plain.state_dict(), strict=False).missing_keys
-    assert sorted(missing) == ["lift.census32.bias", "lift.census32.weight", "lift.census64.bias",
-                               "lift.census64.weight", "lift.census_log_scale"]
-    left, right = torch.rand(1, 3, 54, 96), torch.rand(1, 3, 54, 96)
-    plain.eval(), census.eval()
-    with torch.no_grad():
-        a, b = plain(left, right), census(left, right)
-    assert all(torch.equal(a[s], b[s]) for s in a)
+    left, right = loads_with_the_same_voxels(plain, census, ["lift.census32.bias", "lift.census32.weight",
+                                                             "lift.census64.bias", "lift.census64.weight",
+                                                             "lift.census_log_scale"])
     census.train()
     census(left, right)[64].mean().backward()
     lift = census.lift

@@ -154,20 +154,28 @@ def test_ray_evidence_reads_where_the_pixels_match_lies():
     assert float(beyond[far].max()) < 0.01
 
 
+def loads_with_the_same_voxels(plain: StereoVoxelNet, extended: StereoVoxelNet,
+                               new_keys: list[str]) -> tuple[torch.Tensor, torch.Tensor]:
+    """``plain``'s weights load into ``extended``, whose only other tensors are ``new_keys``, and in
+    eval mode both give the same voxels of a random pair; returns that pair."""
+    missing = extended.load_state_dict(plain.state_dict(), strict=False).missing_keys
+    assert sorted(missing) == new_keys
+    left, right = torch.rand(1, 3, 54, 96), torch.rand(1, 3, 54, 96)
+    plain.eval(), extended.eval()
+    with torch.no_grad():
+        a, b = plain(left, right), extended(left, right)
+    assert all(torch.equal(a[s], b[s]) for s in a)
+    return left, right
+
+
 def test_ray_evidence_starts_as_the_plain_lift_and_learns():
     """Its two convolutions start at zero, so a plain lift's weights give the same voxels; the
     occupancy loss then reaches them and, through the sweep, the matching channels."""
     cam = CameraSpec(96, 54)
     kw = dict(camera=cam, extractor_blocks=(1, 1, 1, 1), fc_hidden=16, input_scale=2, voxel_decoder="lift")
     plain, ray = StereoVoxelNet(StereoVoxelNetConfig(**kw)), StereoVoxelNet(StereoVoxelNetConfig(**kw, lift_ray_evidence=True))
-    missing = ray.load_state_dict(plain.state_dict(), strict=False).missing_keys
-    assert sorted(missing) == ["lift.ray32.bias", "lift.ray32.weight", "lift.ray64.bias", "lift.ray64.weight",
-                               "lift.ray_log_scale"]
-    left, right = torch.rand(1, 3, 54, 96), torch.rand(1, 3, 54, 96)
-    plain.eval(), ray.eval()
-    with torch.no_grad():
-        a, b = plain(left, right), ray(left, right)
-    assert all(torch.equal(a[s], b[s]) for s in a)
+    left, right = loads_with_the_same_voxels(plain, ray, ["lift.ray32.bias", "lift.ray32.weight", "lift.ray64.bias",
+                                                          "lift.ray64.weight", "lift.ray_log_scale"])
     ray.train()
     out, sweep = ray.forward_with_cost(left, right, sweep=True)
     assert sweep is not None and sweep.shape[1] == len(ray.lift.sweep_disparities)
