@@ -50,8 +50,8 @@ With ``census_evidence`` each voxel reads the same two numbers from a second swe
 learns: the census cost of the two gray images (:mod:`stereonav.perception.census`), on the
 images the extractor sees, at the same disparity levels and matching-map cells. A learnt feature
 matches well only in the looks it was trained on; in the novel look the census sweep peaks at the
-true level of 0.63 of the cells that hold a surface within 2 m, the learnt sweep of 0.20
-(docs/models.md). It enters through zero-initialised 1×1 convolutions of its own, their outputs
+true level on 0.64 of the cells that hold a surface within 2 m, the learnt sweep on 0.08–0.20
+(docs/training.md, "A matching cost the new look cannot fool"). It enters through zero-initialised 1×1 convolutions of its own, their outputs
 times :data:`CENSUS_GAIN` so that a fine-tune can move them::
 
     gray_l, gray_r (1, H/s, W/s) ─census 7×7, Hamming per level, 3×3-cell mean─► cost (L, h_m, w_m)
@@ -83,8 +83,8 @@ CENSUS_RADIUS = 3
 """Census window 7×7: 48 bits per pixel."""
 CENSUS_WINDOW = 3
 """The census cost is averaged over 3 × 3 matching-map cells around each cell (24 × 24 camera
-pixels at ``input_scale`` 2): in the novel look a single cell's peak is right for 0.53 of the
-near cells, a 3 × 3 mean's for 0.63."""
+pixels at ``input_scale`` 2): in a pilot on the novel look a single cell's peak was right for 0.53
+of the near cells, a 3 × 3 mean's for 0.63."""
 CENSUS_TEMPERATURE = 0.05
 """Start of the learnt temperature of ``census_evidence``'s softmax, in units of the mean Hamming
 distance (0–1)."""
