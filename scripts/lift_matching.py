@@ -23,8 +23,9 @@ import torch
 from stereonav import constants as K
 from stereonav.datasets.reader import DatasetReader
 from stereonav.evaluation.perception import _load_model, frame_jobs, frame_script_parser
+from stereonav.perception.census import census_kernels
 from stereonav.perception.losses import disparity_level_targets
-from stereonav.perception.stereovoxelnet.lift import census_cost_of, census_geometry
+from stereonav.perception.stereovoxelnet.lift import CENSUS_RADIUS, census_cost_of, census_geometry
 
 DEPTH_BINS = (0.0, 1.0, 2.0, 3.0, 100.0)
 """Metres: the cells are also scored by their target level's depth, in these bins."""
@@ -49,12 +50,13 @@ def main() -> None:
     level_depth = np.array([camera.fx * camera.baseline / (d * stride) if d > 0 else np.inf for d in levels])
     jobs = frame_jobs(reader, args.split, args.frame_stride)
     counts = {"cells": 0, "exact": 0, "within_one": 0}
-    sweeps = ("learnt", "census")
-    near_counts = {k: {"cells": 0, "exact": 0, "within_one": 0, "ce": 0.0} for k in sweeps}
+    near_counts = {k: {"cells": 0, "exact": 0, "within_one": 0, "ce": 0.0} for k in ("learnt", "census")}
     census_ce = [0.0 for _ in args.census_temperatures]
     lift = net.lift
-    cell, shifts = census_geometry(lift.match_stride, lift.sweep_disparities, net.config.input_scale)
     learnt_scale = float(lift.ray_log_scale.exp()) if lift.ray_evidence else None
+    if args.census:
+        cell, shifts = census_geometry(lift.match_stride, lift.sweep_disparities, net.config.input_scale)
+        kernels = census_kernels(CENSUS_RADIUS)
     by_depth = [{"cells": 0, "exact": 0, "within_one": 0} for _ in DEPTH_BINS[:-1]]
     for start in range(0, len(jobs), args.batch_size):
         frames = [reader.frame(e, t, keys=(K.LEFT, K.RIGHT, K.DEPTH)) for e, t in jobs[start:start + args.batch_size]]
@@ -66,7 +68,7 @@ def main() -> None:
             size = (int(sweep.shape[-2]), int(sweep.shape[-1]))
             target = disparity_level_targets(batch[K.DEPTH].float(), camera.fx * camera.baseline, levels, stride, size)
             if args.census:
-                census = census_cost_of(*net.gray_images(left, right), cell, shifts, size)  # (B, L, h, w)
+                census = census_cost_of(*net.gray_images(left, right), kernels, cell, shifts, size)  # (B, L, h, w)
                 z = batch[K.DEPTH].float()
                 close = ((z > 0) & (z < NEAR)).float()[:, None]  # NaN and inf compare False
                 near_cells = torch.nn.functional.adaptive_max_pool2d(close, size)[:, 0] > 0

@@ -40,10 +40,10 @@ def main() -> None:
         raise SystemExit(f"{args.out} exists; choose another path")
     source, config, source_extra = load_checkpoint(args.source, expected_method="snn")
     if config.voxel_decoder != "lift":
-        raise SystemExit(f"{args.source} has the {config.voxel_decoder!r} voxel decoder; ray evidence needs the lift")
+        raise SystemExit(f"{args.source} has the {config.voxel_decoder!r} voxel decoder; {'census' if args.census else 'ray'} evidence needs the lift")
     config = dataclasses.replace(config, **{"lift_census_evidence" if args.census else "lift_ray_evidence": True})
     model = build_model("snn", config, pretrained=False)
-    # every source tensor loads (a shape mismatch raises); only the ray path's own are new
+    # every source tensor loads (a shape mismatch raises); only the evidence path's own are new
     unexpected = model.load_state_dict(source.state_dict(), strict=False).unexpected_keys
     if unexpected:
         raise SystemExit(f"{args.source}: tensors this lift does not have ({', '.join(unexpected[:3])}, ...)")

@@ -51,8 +51,9 @@ learns: the census cost of the two gray images (:mod:`stereonav.perception.censu
 images the extractor sees, at the same disparity levels and matching-map cells. A learnt feature
 matches well only in the looks it was trained on; in the novel look the census sweep peaks at the
 true level on 0.64 of the cells that hold a surface within 2 m, the learnt sweep on 0.08–0.20
-(docs/training.md, "A matching cost the new look cannot fool"). It enters through zero-initialised 1×1 convolutions of its own, their outputs
-times :data:`CENSUS_GAIN` so that a fine-tune can move them::
+(docs/training.md, "A matching cost the new look cannot fool"). It enters through zero-initialised
+1×1 convolutions of its own, their outputs times :data:`CENSUS_GAIN` so that a fine-tune can move
+them::
 
     gray_l, gray_r (1, H/s, W/s) ─census 7×7, Hamming per level, 3×3-cell mean─► cost (L, h_m, w_m)
       softmax over L of −cost / T_c ─► (p, beyond) ─► the 32³ and 64³ samples as above
@@ -160,13 +161,23 @@ def census_geometry(match_stride: int, disparities: list[float], image_scale: in
     return int(cell), [int(v) for v in shifts]
 
 
-def census_cost_of(gray_l: torch.Tensor, gray_r: torch.Tensor, cell: int, shifts: list[int],
+def census_cost_of(gray_l: torch.Tensor, gray_r: torch.Tensor, kernels: torch.Tensor, cell: int, shifts: list[int],
                    size: tuple[int, int]) -> torch.Tensor:
-    """The lift's census sweep (B, L, h_m, w_m) of two gray images (B, 1, H/s, W/s): a 7×7 census,
-    the mean Hamming distance per level, averaged over 3 × 3 cells."""
-    kernels = census_kernels(CENSUS_RADIUS).to(gray_l)
+    """The lift's census sweep (B, L, h_m, w_m) of two gray images (B, 1, H/s, W/s): the census of
+    ``kernels`` (``census_kernels(CENSUS_RADIUS)``: 7×7), the mean Hamming distance per level, averaged
+    over 3 × 3 cells."""
     return census_sweep(census_transform(gray_l, kernels), census_transform(gray_r, kernels), shifts, cell,
                         CENSUS_WINDOW, size)
+
+
+def _zero_conv(cin: int, cout: int) -> nn.Conv3d:
+    """A 1×1×1 conv that starts at zero, weights and bias: an evidence path that a checkpoint without
+    it loads into with the same outputs."""
+    conv = nn.Conv3d(cin, cout, 1)
+    nn.init.zeros_(conv.weight)
+    assert conv.bias is not None
+    nn.init.zeros_(conv.bias)
+    return conv
 
 
 def _conv3(cin: int, cout: int, stride: int = 1) -> nn.Sequential:
@@ -192,6 +203,7 @@ class VoxelLift(nn.Module):
     ray_at32: torch.Tensor
     ray_beyond32: torch.Tensor
     coords: torch.Tensor
+    census_bits: torch.Tensor
 
     def __init__(self, camera: CameraSpec, grid: GridSpec, feature_size: tuple[int, int], feature_stride: int,
                  channels: int, half_size: tuple[int, int] | None = None, half_channels: int = 32,
@@ -244,21 +256,15 @@ class VoxelLift(nn.Module):
                 self.register_buffer(name, t, persistent=False)
         if ray_evidence:
             self.ray_log_scale = nn.Parameter(torch.tensor(float(-torch.log(torch.tensor(RAY_TEMPERATURE)))))
-            self.ray32 = nn.Conv3d(2, CORRELATION_GROUPS + CONTEXT_CHANNELS, 1)
-            self.ray64 = nn.Conv3d(2, 1, 1)
-            for conv in (self.ray32, self.ray64):  # start as the decoder without them
-                nn.init.zeros_(conv.weight)
-                assert conv.bias is not None
-                nn.init.zeros_(conv.bias)
+            self.ray32 = _zero_conv(2, CORRELATION_GROUPS + CONTEXT_CHANNELS)  # start as the decoder without them
+            self.ray64 = _zero_conv(2, 1)
         if census_evidence:
             self.census_cell, self.census_shifts = census_geometry(self.match_stride, self.sweep_disparities, image_scale)
+            # derived from the radius, so not saved as weights
+            self.register_buffer("census_bits", census_kernels(CENSUS_RADIUS), persistent=False)
             self.census_log_scale = nn.Parameter(torch.tensor(float(-torch.log(torch.tensor(CENSUS_TEMPERATURE)))))
-            self.census32 = nn.Conv3d(2, CORRELATION_GROUPS + CONTEXT_CHANNELS, 1)
-            self.census64 = nn.Conv3d(2, 1, 1)
-            for conv in (self.census32, self.census64):
-                nn.init.zeros_(conv.weight)
-                assert conv.bias is not None
-                nn.init.zeros_(conv.bias)
+            self.census32 = _zero_conv(2, CORRELATION_GROUPS + CONTEXT_CHANNELS)
+            self.census64 = _zero_conv(2, 1)
 
     def _sample(self, feat: torch.Tensor, where: torch.Tensor, n: int) -> torch.Tensor:
         """(B, C, h, w) sampled at (n·n, n, 2) → (B, C, n, n, n); zeros outside the image."""
@@ -337,11 +343,7 @@ class VoxelLift(nn.Module):
     def census_cost(self, gray_l: torch.Tensor, gray_r: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
         """The census sweep of the two gray images (B, 1, H/s, W/s) at :attr:`sweep_disparities`, one value
         per matching-map cell of ``size``: (B, L, h_m, w_m), the mean Hamming distance (0 = the same bits)."""
-        return census_cost_of(gray_l, gray_r, self.census_cell, self.census_shifts, size)
-
-    def census_features(self, cost: torch.Tensor, n: int) -> torch.Tensor:
-        """:meth:`census_cost` (B, L, h_m, w_m) → (B, 2, n, n, n), as :meth:`ray_features` does with the learnt sweep."""
-        return self._sample_ray(self._ray_distribution(-cost, self.census_log_scale), n)
+        return census_cost_of(gray_l, gray_r, self.census_bits, self.census_cell, self.census_shifts, size)
 
     def _sample_ray(self, distribution: tuple[torch.Tensor, torch.Tensor], n: int) -> torch.Tensor:
         """:meth:`_ray_distribution`'s (p, beyond) sampled at the ``n³`` centres → (B, 2, n, n, n)."""
