@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 import torch
-from tests.test_lift import loads_with_the_same_voxels
 
+from lift_evidence import loads_with_the_same_voxels
 from stereonav.geometry import CameraSpec
 from stereonav.perception.census import UNMATCHED_COST, census_kernels, census_sweep, census_transform
 from stereonav.perception.stereovoxelnet.configuration import StereoVoxelNetConfig

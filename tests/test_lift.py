@@ -7,6 +7,7 @@ import math
 import pytest
 import torch
 
+from lift_evidence import loads_with_the_same_voxels
 from stereonav.geometry import CameraSpec, GridSpec
 from stereonav.perception.stereovoxelnet.configuration import StereoVoxelNetConfig
 from stereonav.perception.stereovoxelnet.lift import projection_grid
@@ -152,20 +153,6 @@ def test_ray_evidence_reads_where_the_pixels_match_lies():
     assert bool(near.any()) and bool(far.any())
     assert float(beyond[near].min()) > 0.99
     assert float(beyond[far].max()) < 0.01
-
-
-def loads_with_the_same_voxels(plain: StereoVoxelNet, extended: StereoVoxelNet,
-                               new_keys: list[str]) -> tuple[torch.Tensor, torch.Tensor]:
-    """``plain``'s weights load into ``extended``, whose only other tensors are ``new_keys``, and in
-    eval mode both give the same voxels of a random pair; returns that pair."""
-    missing = extended.load_state_dict(plain.state_dict(), strict=False).missing_keys
-    assert sorted(missing) == new_keys
-    left, right = torch.rand(1, 3, 54, 96), torch.rand(1, 3, 54, 96)
-    plain.eval(), extended.eval()
-    with torch.no_grad():
-        a, b = plain(left, right), extended(left, right)
-    assert all(torch.equal(a[s], b[s]) for s in a)
-    return left, right
 
 
 def test_ray_evidence_starts_as_the_plain_lift_and_learns():
