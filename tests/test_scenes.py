@@ -83,6 +83,20 @@ def test_free_space_is_one_region_after_inflation(name):
     assert (~blocked).mean() > 0.2  # plenty of room to drive
 
 
+@pytest.mark.parametrize("seed", [9003, 9211])
+def test_a_shallow_office_floor_narrows_its_corridor_and_stays_drivable(seed):
+    """These seeds draw a building too shallow for two 2.4 m rows of offices beside a 1.4–1.7 m
+    corridor (their generation used to fail inside numpy); the corridor gives way instead."""
+    s = scenes.get_scene(f"procedural:office:{seed}")
+    assert s.style == "office" and s.rooms >= 3
+    grid, origin = s.occupancy(0.05)
+    blocked = inflate(grid, 0.18 + 0.05, 0.05)
+    assert free_components(blocked)[1] == 1 and (~blocked).mean() > 0.2
+    for d in s.doors:
+        x, y = d.xy
+        assert not inflate(grid, 0.18, 0.05)[int((y - origin[1]) / 0.05), int((x - origin[0]) / 0.05)]
+
+
 def test_doorways_are_clear():
     """A robot-sized disc fits through the middle of every doorway."""
     for s in scenes.list_scenes():

@@ -106,6 +106,7 @@ EXTERIOR_WALL = 0.15  # thickness, metres
 INTERIOR_WALL = 0.1
 DOOR_HEIGHT = 2.1
 MIN_ROOM_SIDE = 2.3
+OFFICE_ROW_DEPTH = 2.4  # the shallowest row of offices either side of an office floor's corridor
 ROBOT_CLEARANCE = ROBOT_RADIUS + 0.05  # robot radius + margin: free space must stay connected at this inflation
 MAP_RESOLUTION = 0.05
 DOOR_KEEPOUT = 0.9  # metres in front of a doorway (both sides) kept clear of furniture
@@ -545,8 +546,11 @@ class _Generator:
 
     def _office_layout(self, inner):
         x0, x1, y0, y1 = inner
+        depth, row = y1 - y0, OFFICE_ROW_DEPTH
         corridor = round(self.uniform(1.4, 1.7), 2)
-        south = round(self.uniform(2.4, (y1 - y0) - corridor - 2.4), 2)
+        if depth - corridor < 2 * row:  # a shallow building narrows its corridor, never its offices
+            corridor = math.floor((depth - 2 * row) * 100) / 100
+        south = round(self.uniform(row, max(row, depth - corridor - row)), 2)
         yc0, yc1 = y0 + south, y0 + south + corridor
         self.walls += [Wall("x", yc0, x0, x1), Wall("x", yc1, x0, x1)]
         rects, labels = [], []
