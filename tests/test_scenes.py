@@ -36,7 +36,7 @@ def test_unknown_scene_lists_names_and_styles():
         scenes.get_scene("kitchen_99")
     msg = str(exc.value)
     assert "kitchen_99" in msg and "apartment_0" in msg and "cafe_1" in msg and "office" in msg
-    for bad in ("procedural:castle:3", "procedural:office:abc", "procedural:office"):
+    for bad in ("procedural:castle:3", "procedural:office:abc", "procedural:office", "procedural:office:-5"):
         with pytest.raises(UnknownSceneError, match="apartment_0"):
             scenes.get_scene(bad)
     with pytest.raises(UnknownSceneError):

@@ -309,6 +309,8 @@ def get_scene(name: str) -> SceneSpec:
             seed = int(parts[2])
         except ValueError:
             raise _unknown(f"procedural scene seed must be an integer, got {parts[2]!r} in {name!r}") from None
+        if seed < 0:
+            raise _unknown(f"procedural scene seed must be 0 or more, got {seed} in {name!r}")
         pool = parts[3] if len(parts) == 4 else "all"
         if pool not in POOLS:
             raise _unknown(f"unknown asset pool {pool!r} in {name!r} (expected one of {', '.join(POOLS)})")
