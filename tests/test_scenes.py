@@ -206,5 +206,11 @@ def test_novel_look_validation_set_is_the_validation_layouts_in_novel_assets_onl
         assert used and used <= novel_tex, name
         assert set(s.meshes_used) <= novel_mesh, name
     assert validation_scenes("val")[-6:] == list(VALIDATION_PROCEDURAL)
+    second = validation_scenes("val-novel-look-2")
+    assert len(second) == 6 and not set(second) & set(names)
+    for name in second:  # the same look on other layouts
+        s = scenes.get_scene(name)
+        assert {t for t in s.textures_used if not t.startswith("mesh:")} <= novel_tex and set(s.meshes_used) <= novel_mesh
+        assert s.seed not in {scenes.get_scene(n).seed for n in [*scenes.SCENE_NAMES, *names]}
     with pytest.raises(ValueError, match="unknown validation scene set 'val-novel'"):
         validation_scenes("val-novel")

@@ -25,7 +25,8 @@ def configure(p: argparse.ArgumentParser) -> None:
         default=["novel"],
         help="seen | novel | all | scene names | procedural:STYLE:SEED (N episodes sampled from the name); "
              "with --episode-set val also val (the 5 seen scenes and six procedural ones) or val-novel-look "
-             "(those six layouts with the novel scenes' textures and meshes only)",
+             "(those six layouts with the novel scenes' textures and meshes only) or val-novel-look-2 (six other "
+             "layouts in that look, to check a recipe picked on the first)",
     )
     p.add_argument("--episode-set", choices=("test", "val"), default="test",
                    help="test: the fixed episodes (final numbers only); val: validation episodes from their own "

@@ -121,7 +121,13 @@ VALIDATION_NOVEL_LOOK = tuple(f"{name}:novel" for name in VALIDATION_PROCEDURAL)
 """The same six layouts built with the novel asset pool only: the look of the novel test scenes
 (their textures and meshes), of which the mixed-pool scenes above hold only a part. A learned
 perception's failure in new scenes comes with that look (docs/models.md, "New layouts, or a new look?")."""
-VALIDATION_SCENE_SETS = ("val", "val-novel-look")
+VALIDATION_NOVEL_LOOK_2 = tuple(f"procedural:{style}:{seed}:novel" for style, seed in
+                                (("apartment", 9200), ("apartment", 9201), ("office", 9210), ("office", 9211),
+                                 ("cafe", 9220), ("cafe", 9221)))
+"""A second novel-look pool, on six other layouts (seeds no other scene uses): where a recipe
+picked on :data:`VALIDATION_NOVEL_LOOK` is checked before the test episodes, so that a gain found on
+those six layouts is not taken for a gain in the look."""
+VALIDATION_SCENE_SETS = ("val", "val-novel-look", "val-novel-look-2")
 """Names ``stereonav eval --scenes`` takes for the validation scenes (with ``--episode-set val``)."""
 EPISODE_SETS = ("test", "val")
 """``test``: the 130 fixed episodes (final numbers only); ``val``: validation episodes, for choosing
@@ -130,13 +136,15 @@ recipes and checkpoints (docs/policy.md)."""
 
 def validation_scenes(scene_set: str = "val") -> list[str]:
     """The scenes of a validation set: ``val``, the 5 seen scenes and :data:`VALIDATION_PROCEDURAL`;
-    ``val-novel-look``, :data:`VALIDATION_NOVEL_LOOK`."""
+    ``val-novel-look``, :data:`VALIDATION_NOVEL_LOOK`; ``val-novel-look-2``, :data:`VALIDATION_NOVEL_LOOK_2`."""
     from stereonav.sim.scenes import scenes_for_split
 
     if scene_set == "val":
         return scenes_for_split("seen") + list(VALIDATION_PROCEDURAL)
     if scene_set == "val-novel-look":
         return list(VALIDATION_NOVEL_LOOK)
+    if scene_set == "val-novel-look-2":
+        return list(VALIDATION_NOVEL_LOOK_2)
     raise ValueError(f"unknown validation scene set {scene_set!r}; known: {', '.join(VALIDATION_SCENE_SETS)}")
 
 
