@@ -73,14 +73,27 @@ def test_seen_and_novel_assets_are_disjoint():
     assert set(assets.MESH_SPLIT["seen"]).isdisjoint(assets.MESH_SPLIT["novel"])
 
 
-@pytest.mark.parametrize("name", list(scenes.SCENE_NAMES))
-def test_free_space_is_one_region_after_inflation(name):
-    s = scenes.get_scene(name)
+def _assert_free_space_is_one_region(s) -> None:
     grid, _ = s.occupancy(0.05)
     blocked = inflate(grid, 0.18 + 0.05, 0.05)
     _, n = free_components(blocked)
     assert n == 1
     assert (~blocked).mean() > 0.2  # plenty of room to drive
+
+
+def _assert_doorways_are_clear(s) -> None:
+    """A robot-sized disc fits through the middle of every doorway."""
+    grid, origin = s.occupancy(0.05)
+    blocked = inflate(grid, 0.18, 0.05)
+    for d in s.doors:
+        x, y = d.xy
+        r, c = int((y - origin[1]) / 0.05), int((x - origin[0]) / 0.05)
+        assert not blocked[r, c], f"{s.name}: doorway at {d.xy} blocked"
+
+
+@pytest.mark.parametrize("name", list(scenes.SCENE_NAMES))
+def test_free_space_is_one_region_after_inflation(name):
+    _assert_free_space_is_one_region(scenes.get_scene(name))
 
 
 @pytest.mark.parametrize("seed", [9003, 9211])
@@ -89,23 +102,13 @@ def test_a_shallow_office_floor_narrows_its_corridor_and_stays_drivable(seed):
     corridor (their generation used to fail inside numpy); the corridor gives way instead."""
     s = scenes.get_scene(f"procedural:office:{seed}")
     assert s.style == "office" and s.rooms >= 3
-    grid, origin = s.occupancy(0.05)
-    blocked = inflate(grid, 0.18 + 0.05, 0.05)
-    assert free_components(blocked)[1] == 1 and (~blocked).mean() > 0.2
-    for d in s.doors:
-        x, y = d.xy
-        assert not inflate(grid, 0.18, 0.05)[int((y - origin[1]) / 0.05), int((x - origin[0]) / 0.05)]
+    _assert_free_space_is_one_region(s)
+    _assert_doorways_are_clear(s)
 
 
 def test_doorways_are_clear():
-    """A robot-sized disc fits through the middle of every doorway."""
     for s in scenes.list_scenes():
-        grid, origin = s.occupancy(0.05)
-        blocked = inflate(grid, 0.18, 0.05)
-        for d in s.doors:
-            x, y = d.xy
-            r, c = int((y - origin[1]) / 0.05), int((x - origin[0]) / 0.05)
-            assert not blocked[r, c], f"{s.name}: doorway at {d.xy} blocked"
+        _assert_doorways_are_clear(s)
 
 
 def test_rasterize_hand_cases():
@@ -208,9 +211,10 @@ def test_novel_look_validation_set_is_the_validation_layouts_in_novel_assets_onl
     assert validation_scenes("val")[-6:] == list(VALIDATION_PROCEDURAL)
     second = validation_scenes("val-novel-look-2")
     assert len(second) == 6 and not set(second) & set(names)
+    taken = {scenes.get_scene(n).seed for n in [*scenes.SCENE_NAMES, *names]}
     for name in second:  # the same look on other layouts
         s = scenes.get_scene(name)
         assert {t for t in s.textures_used if not t.startswith("mesh:")} <= novel_tex and set(s.meshes_used) <= novel_mesh
-        assert s.seed not in {scenes.get_scene(n).seed for n in [*scenes.SCENE_NAMES, *names]}
+        assert s.seed not in taken
     with pytest.raises(ValueError, match="unknown validation scene set 'val-novel'"):
         validation_scenes("val-novel")
