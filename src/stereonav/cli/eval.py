@@ -169,7 +169,7 @@ def run(args: argparse.Namespace) -> int:
         eval_camera(agent, row, camera, None)  # the check evaluate() makes, before any worker starts
     try:
         if args.backend == "ray":
-            from stereonav.pipeline.ray_backend import evaluate_ray
+            from stereonav.pipeline.eval_pool import evaluate_ray
 
             records = evaluate_ray(agent_args, row, scenes, args.episodes_per_scene, args.out, camera,
                                    workers=args.workers, address=args.ray_address,

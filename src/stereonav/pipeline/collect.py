@@ -9,7 +9,9 @@ and get the episodes an uninterrupted run would have written.
 Each worker process (``spawn`` context: a fresh interpreter, its own GL context) owns one
 ``World`` and writes whole episodes with :class:`~stereonav.datasets.writer.EpisodeWriter`;
 the parent only schedules, counts frames for the progress bar and writes ``meta.json`` and
-``split.json``.
+``split.json``. The workers stop as :mod:`~stereonav.pipeline.workers` says (Ctrl-C and SIGTERM
+drop the episodes in flight; a worker whose parent died ends itself). ``--backend ray`` runs the
+same episodes as Ray tasks (the end of this file).
 """
 
 from __future__ import annotations
@@ -17,18 +19,15 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import queue
-import signal
 import sys
-import threading
 import time
 import traceback
 import zlib
-from collections.abc import Callable, Iterator
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from contextlib import contextmanager
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, wait
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any
 
 import numpy as np
 
@@ -37,6 +36,7 @@ from stereonav.datasets import schema as S
 from stereonav.errors import ConfigError, DatasetError, StereoNavError
 from stereonav.expert.agent import collection_expert_config
 from stereonav.geometry.camera import DEFAULT_RESOLUTION, CameraSpec
+from stereonav.pipeline import workers as W
 
 DEMO_STREAM = "demo"
 """Seed stream of demonstration episodes (evaluation episodes use ``"eval"``)."""
@@ -351,8 +351,7 @@ def collect_episode(scene: str, index: int) -> dict:
                     pose=info["pose"],
                 )
                 progress.put(1)  # one small message per frame: the bar's frames/s
-                if _GUARD["stopping"]:  # SIGTERM's _WorkerStop was swallowed by a finaliser: drop the episode now
-                    raise _WorkerStop
+                W.raise_if_stopped()  # a SIGTERM a finaliser swallowed drops the episode here
                 if learner is not None:  # the model drives; the expert's action is only the label
                     action = env.robot.clip_action(learner.act({**obs, K.VOXELS: voxels}, info)).astype(np.float32)
                 elif noise is not None:  # DART: the perturbed action is executed, the clean one was stored
@@ -396,79 +395,22 @@ def collect_episode(scene: str, index: int) -> dict:
     )
 
 
-class _WorkerStop(BaseException):
-    """Raised inside a worker's episode by SIGTERM: unwinding drops the unfinished episode file."""
-
-
-_GUARD: dict[str, Any] = {"busy": False, "stopping": False}
-PARENT_POLL_SECONDS = 0.5
-"""How often a worker checks that the process that started it is still alive."""
-STOP_GRACE_SECONDS = 5.0
-"""After SIGTERM, how long a worker may take to drop its episode before it is ended outright."""
-
-
-def _exit_worker() -> NoReturn:
-    os._exit(128 + signal.SIGTERM)  # no interpreter teardown: nothing of the worker is worth flushing
-
-
-def _on_worker_sigterm(signum, frame) -> None:
-    if _GUARD["stopping"]:
-        return
-    _GUARD["stopping"] = True
-    # a last resort in case the main thread never gets back to Python (stuck in a C call)
-    threading.Timer(STOP_GRACE_SECONDS, _exit_worker).start()
-    if _GUARD["busy"]:
-        raise _WorkerStop  # the EpisodeWriter deletes its temporary file on the way out
-    _exit_worker()
-
-
-def _quiet_stop_in_finaliser(unraisable) -> None:
-    # SIGTERM's _WorkerStop can land inside a finaliser (a weakref callback, a __del__), where Python
-    # prints "Exception ignored" and goes on; the episode loop then raises it again at its next frame
-    # (collect_episode), and the grace timer ends a worker stuck elsewhere (a leftover temporary
-    # episode file is removed by --resume, as after SIGKILL). Anything else is reported.
-    if isinstance(unraisable.exc_value, _WorkerStop):
-        return
-    sys.__unraisablehook__(unraisable)
-
-
-def _watch_parent(parent_pid: int) -> None:
-    """Stop this worker once its parent is gone (SIGKILL leaves workers re-parented to init)."""
-    while True:
-        time.sleep(PARENT_POLL_SECONDS)
-        if os.getppid() != parent_pid:
-            os.kill(os.getpid(), signal.SIGTERM)
-            return
-
-
-def guard_worker(parent_pid: int) -> None:
-    """Called first in a worker process: the parent alone decides on Ctrl-C, SIGTERM drops the
-    episode in flight, and a worker whose parent died stops by itself."""
-    # Ctrl-C reaches the whole process group; the parent stops the workers itself, so a worker
-    # never dies on SIGINT mid-teardown (the stray "Exception ignored ... KeyboardInterrupt").
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, _on_worker_sigterm)
-    sys.unraisablehook = _quiet_stop_in_finaliser
-    if os.getppid() != parent_pid:  # the parent died before we got here
-        _exit_worker()
-    threading.Thread(target=_watch_parent, args=(parent_pid,), name="parent-watch", daemon=True).start()
-
-
 def _init_guarded_worker(parent_pid: int, *init_args) -> None:
-    guard_worker(parent_pid)
+    W.guard_worker(parent_pid)
     _init_worker(*init_args)
 
 
-def _run_task(scene: str, index: int) -> dict:
-    _GUARD["busy"] = True
+def _episode_or_error(scene: str, index: int) -> dict:
+    """:func:`collect_episode`, or its error reported with the episode it concerns."""
     try:
         return collect_episode(scene, index)
-    except _WorkerStop:
-        _exit_worker()
-    except Exception as exc:  # noqa: BLE001 - reported to the parent with the episode it concerns
+    except Exception as exc:  # noqa: BLE001 - reported to the parent, which goes on with the other episodes
         return {"key": S.episode_key(scene, S.episode_id(index)), "error": f"{exc}", "traceback": traceback.format_exc()}
-    finally:
-        _GUARD["busy"] = False
+
+
+def _run_task(scene: str, index: int) -> dict:
+    # SIGTERM unwinds the episode: its EpisodeWriter deletes the temporary file on the way out
+    return W.run_stoppable(_episode_or_error, scene, index)
 
 
 # -- the parent ------------------------------------------------------------------------------------
@@ -604,7 +546,7 @@ def collect(
     """Collect the missing episodes ``0..episodes_per_scene-1`` of every scene into ``out``.
 
     ``backend`` ``local`` runs a process pool of ``workers``; ``ray`` runs one Ray task per episode
-    (``pipeline/ray_backend.py``, docs/scale.md) on a local Ray instance of ``workers`` CPUs, or on
+    (:func:`_run_ray`, docs/scale.md) on a local Ray instance of ``workers`` CPUs, or on
     the cluster at ``ray_address`` (``auto`` or ``HOST:PORT``) whose nodes share ``out``.
     """
     out = Path(out)
@@ -653,9 +595,7 @@ def collect(
     t0 = time.perf_counter()
     try:
         if tasks and backend == "ray":
-            from stereonav.pipeline.ray_backend import run_ray
-
-            run_ray(out, config, tasks, workers, ray_address, progress, result, on_episode)
+            _run_ray(out, config, tasks, workers, ray_address, progress, result, on_episode)
         elif tasks:
             _run_pool(out, config, tasks, workers, progress, result, on_episode)
     finally:  # also after Ctrl-C: the listing matches the whole episodes on disk
@@ -669,70 +609,8 @@ def collect(
     return result
 
 
-class StopSignalled(KeyboardInterrupt):
-    """A pool's parent stopped by the signal ``signum`` (Ctrl-C or SIGTERM; :func:`stop_signals`)."""
-
-    def __init__(self, signum: int) -> None:
-        super().__init__(f"stopped by {signal.Signals(signum).name}")
-        self.signum = int(signum)
-
-
-class CollectInterrupted(StopSignalled):
+class CollectInterrupted(W.StopSignalled):
     """Collection stopped by Ctrl-C or SIGTERM: the whole episodes stay, the ones in flight are dropped."""
-
-
-@contextmanager
-def stop_signals() -> Iterator[list[int]]:
-    """While scheduling, SIGINT and SIGTERM only record themselves; the loop then stops the pool.
-
-    A KeyboardInterrupt raised wherever the parent happens to be (inside a weakref callback of
-    multiprocessing, say) cannot be cleaned up after; a flag checked by the loop can.
-    """
-    received: list[int] = []
-    if threading.current_thread() is not threading.main_thread():  # signals reach the main thread only
-        yield received
-        return
-
-    def record(signum, frame) -> None:
-        received.append(signum)
-
-    old = {s: signal.signal(s, record) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield received
-    finally:
-        for s, handler in old.items():
-            signal.signal(s, handler)
-
-
-@contextmanager
-def guarded_pool(workers: int, ctx, initializer: Callable[..., None], initargs: tuple) -> Iterator[ProcessPoolExecutor]:
-    """A process pool that is shut down when the block ends, and stopped at once (:func:`stop_pool`)
-    when it raises (Ctrl-C, SIGTERM, a worker's error)."""
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=initializer, initargs=initargs)
-    try:
-        yield pool
-    except BaseException:
-        stop_pool(pool)
-        raise
-    pool.shutdown(wait=True)
-
-
-def stop_pool(pool: ProcessPoolExecutor) -> None:
-    """End the workers now: each drops its episode in flight (SIGTERM), stragglers are killed."""
-    procs = list((getattr(pool, "_processes", None) or {}).values())
-    manager = getattr(pool, "_executor_manager_thread", None)
-    pool.shutdown(wait=False, cancel_futures=True)
-    for proc in procs:
-        if proc.is_alive():
-            proc.terminate()
-    deadline = time.monotonic() + STOP_GRACE_SECONDS + 1.0
-    for proc in procs:
-        proc.join(max(0.0, deadline - time.monotonic()))
-        if proc.is_alive():
-            proc.kill()
-            proc.join(1.0)
-    if manager is not None:
-        manager.join(2.0)
 
 
 def _run_pool(out, config, tasks, workers, show_progress, result, on_episode) -> None:
@@ -756,7 +634,7 @@ def _run_pool(out, config, tasks, workers, show_progress, result, on_episode) ->
             if first_frame_at is None:
                 first_frame_at = time.perf_counter()
 
-    with stop_signals() as stop, guarded_pool(min(workers, len(tasks)), ctx, _init_guarded_worker,
+    with W.stop_signals() as stop, W.guarded_pool(min(workers, len(tasks)), ctx, _init_guarded_worker,
                                               (os.getpid(), str(out), config.to_dict(), progress_queue)) as pool:
         try:
             pending = {pool.submit(_run_task, scene, i) for scene, i in tasks}
@@ -777,3 +655,90 @@ def _run_pool(out, config, tasks, workers, show_progress, result, on_episode) ->
     drain()
     result.stepped_frames = recorded
     result.startup_seconds = (first_frame_at - t0) if first_frame_at is not None else 0.0
+
+
+# -- the Ray backend: one episode a Ray task (docs/scale.md) ---------------------------------------
+# The task runs the local worker's own functions, so the same seeds give byte-for-byte the same
+# episodes, and it writes the episode file itself (a temporary file, renamed once the episode is
+# whole): the output directory must be on a filesystem every Ray node shares; a task killed
+# mid-episode leaves at most a ``.tmp`` file, which ``--resume`` removes. The driver only
+# schedules, counts and writes ``meta.json`` / ``split.json``.
+class _FrameCounter:
+    """Stands in for the local pool's progress queue inside a Ray task: counts recorded frames."""
+
+    def __init__(self) -> None:
+        self.frames = 0
+
+    def put(self, n: int) -> None:
+        self.frames += n
+
+
+def _ray_episode(out: str, config: dict, scene: str, index: int) -> dict:
+    """One Ray task: collect and write episode ``index`` of ``scene``.
+
+    A Ray worker process is reused across tasks, so its ``World`` (and GL context) is built once
+    per worker and collection, as a local pool worker's is.
+    """
+    from stereonav.pipeline.ray_backend import watch_raylet
+
+    watch_raylet()
+    if _WORKER.get("out") != Path(out) or _WORKER.get("config") != config:
+        _init_worker(out, config, None)
+    counter = _FrameCounter()
+    _WORKER["queue"] = counter
+    res = _episode_or_error(scene, index)
+    res["stepped"] = counter.frames
+    return res
+
+
+def _run_ray(out: Path, config: CollectConfig, tasks: list[tuple[str, int]], workers: int, address: str | None,
+             show_progress: bool, result: CollectResult, on_episode: Callable[[dict], None] | None) -> None:
+    """Run ``tasks`` as Ray tasks; fills ``result`` as the local pool does.
+
+    ``address`` None starts a local Ray instance with ``workers`` CPUs (shut down at the end);
+    ``auto`` or ``HOST:PORT`` connects to a running cluster (left running).
+    """
+    from tqdm import tqdm
+
+    from stereonav.pipeline import ray_backend as R
+
+    ray = R.import_ray()
+    t_init = time.perf_counter()
+    started = R.init_ray(ray, address, workers)
+    # start-up: Ray's own start (a task reports its frames only at its end, so the workers' start-up
+    # is not separated from their episodes)
+    result.startup_seconds = time.perf_counter() - t_init
+    task = ray.remote(num_cpus=1, max_retries=0)(_ray_episode)
+    bar = tqdm(total=len(tasks), unit="ep", desc="collect (ray)", disable=not show_progress, file=sys.stderr,
+               dynamic_ncols=True, smoothing=0.1)
+    t0 = time.perf_counter()
+    cfg = config.to_dict()
+    refs: dict[Any, tuple[str, int]] = {}
+    with W.stop_signals() as stop:
+        try:
+            refs = {task.remote(str(out), cfg, scene, i): (scene, i) for scene, i in tasks}
+            pending = list(refs)
+            while pending:
+                if stop:  # SIGINT / SIGTERM: as the local pool, stop here (the tasks in flight are ended)
+                    raise CollectInterrupted(stop[0])
+                done, pending = ray.wait(pending, num_returns=1, timeout=R.POLL_SECONDS)
+                for ref in done:
+                    try:
+                        res = ray.get(ref)
+                    except Exception as exc:  # noqa: BLE001 - a worker died (killed, out of memory): --resume retries
+                        scene, i = refs[ref]
+                        res = {"key": S.episode_key(scene, S.episode_id(i)), "error": f"the Ray task died: {exc}",
+                               "traceback": ""}
+                    result.stepped_frames += res.get("stepped", 0)
+                    count_episode(result, res, on_episode)
+                    bar.update(1)
+                    elapsed = time.perf_counter() - t0
+                    if elapsed > 1.0:
+                        bar.set_postfix_str(f"{result.stepped_frames / elapsed:.1f} frames/s, {result.frames} frames kept")
+        except BaseException:
+            R.cancel_all(ray, refs)  # Ctrl-C: end the tasks in flight (each leaves at most a .tmp file)
+            raise
+        finally:
+            bar.close()
+            if started:
+                ray.shutdown()

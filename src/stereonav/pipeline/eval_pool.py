@@ -7,9 +7,10 @@ thread; this process appends their records to ``episodes.jsonl`` in the plan's o
 its summary and its resuming are a one-process run's, only sooner on a machine with K cores
 (docs/scale.md). The episodes are independent: every one resets the world and the agent.
 
-The workers are guarded as the collection's are (:func:`~stereonav.pipeline.collect.guard_worker`):
-Ctrl-C or SIGTERM here ends them, and a worker whose parent died ends itself. The episodes in
-flight at that moment are dropped and run again on resume.
+The workers are guarded as the collection's are (:mod:`~stereonav.pipeline.workers`): Ctrl-C or
+SIGTERM here ends them, and a worker whose parent died ends itself. The episodes in flight at that
+moment are dropped and run again on resume. ``stereonav eval --backend ray`` runs the same
+episodes as Ray tasks (:func:`evaluate_ray`).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from concurrent.futures import TimeoutError as FutureTimeout
 from pathlib import Path
 from typing import Any
 
-from stereonav.pipeline.collect import StopSignalled
+from stereonav.pipeline import workers as W
 
 POLL_SECONDS = 0.5
 """How often the parent looks for a stop signal while it waits for the next record."""
@@ -28,7 +29,7 @@ POLL_SECONDS = 0.5
 _WORKER: dict[str, Any] = {}
 
 
-class EvaluationInterrupted(StopSignalled):
+class EvaluationInterrupted(W.StopSignalled):
     """Evaluation stopped by Ctrl-C or SIGTERM: the records written stay, the episodes in flight are dropped."""
 
 
@@ -58,9 +59,7 @@ def eval_episode_task(agent_args: dict, camera: dict, end_on_collision: bool, ma
 
 
 def _init_eval_worker(parent_pid: int) -> None:
-    from stereonav.pipeline.collect import guard_worker
-
-    guard_worker(parent_pid)
+    W.guard_worker(parent_pid)
     import torch
 
     torch.set_num_threads(1)  # K workers already fill K cores
@@ -78,7 +77,6 @@ def evaluate_pool(agent_args: dict, method: str, scenes: list[str], episodes_per
     from tqdm import tqdm
 
     from stereonav.evaluation.runner import append_record, exclusive_records, finish_record, open_plan
-    from stereonav.pipeline.collect import guarded_pool, stop_signals
 
     with exclusive_records(out_dir):
         path, records, rules, plan = open_plan(scenes, episodes_per_scene, out_dir, camera, end_on_collision, max_steps,
@@ -88,7 +86,7 @@ def evaluate_pool(agent_args: dict, method: str, scenes: list[str], episodes_per
         cam = camera.to_dict()
         bar = tqdm(total=len(plan), desc=f"eval {method} ({workers} workers)", unit="ep", disable=not progress,
                    dynamic_ncols=True)
-        with stop_signals() as stop, guarded_pool(min(workers, len(plan)), mp.get_context("spawn"), _init_eval_worker,
+        with W.stop_signals() as stop, W.guarded_pool(min(workers, len(plan)), mp.get_context("spawn"), _init_eval_worker,
                                                   (os.getpid(),)) as pool:
             try:
                 futures = [pool.submit(eval_episode_task, agent_args, cam, end_on_collision, max_steps, scene, ep)
@@ -109,4 +107,44 @@ def evaluate_pool(agent_args: dict, method: str, scenes: list[str], episodes_per
                         bar.update(1)
             finally:
                 bar.close()
+        return records
+
+
+# -- the Ray backend: one episode a task, records appended by the driver in order ------------------
+def evaluate_ray(agent_args: dict, method: str, scenes: list[str], episodes_per_scene: int, out_dir: Path,
+                 camera, workers: int = 2, address: str | None = None, progress: bool = True,
+                 end_on_collision: bool = True, max_steps: int = 500, episode_set: str = "test") -> list[dict]:
+    """:func:`~stereonav.evaluation.runner.evaluate` with one Ray task per episode: the same plan, episodes
+    and records (``episodes.jsonl`` appended by the driver in the plan's order, so it resumes the same way)."""
+    from tqdm import tqdm
+
+    from stereonav.evaluation.runner import append_record, exclusive_records, finish_record, open_plan
+    from stereonav.pipeline import ray_backend as R
+
+    ray = R.import_ray()
+    with exclusive_records(out_dir):
+        path, records, rules, plan = open_plan(scenes, episodes_per_scene, out_dir, camera, end_on_collision, max_steps,
+                                               episode_set)
+        if not plan:
+            return records
+        started = R.init_ray(ray, address, workers)
+        task = ray.remote(num_cpus=1, max_retries=0)(eval_episode_task)
+        bar = tqdm(total=len(plan), desc=f"eval {method} (ray)", unit="ep", disable=not progress, dynamic_ncols=True)
+        refs: list[Any] = []
+        try:
+            cam = camera.to_dict()
+            refs = [task.remote(agent_args, cam, end_on_collision, max_steps, scene, ep) for scene, ep in plan]
+            with open(path, "a") as f:
+                for ref in refs:  # in the plan's order: a record is appended once those before it are
+                    rec = finish_record(ray.get(ref), method, rules)
+                    append_record(f, rec)
+                    records.append(rec)
+                    bar.update(1)
+        except BaseException:
+            R.cancel_all(ray, refs)
+            raise
+        finally:
+            bar.close()
+            if started:
+                ray.shutdown()
         return records
