@@ -161,3 +161,46 @@ def test_the_reproduction_turns_emulated_bf16_off_like_stereonav_train(monkeypat
     monkeypatch.setattr(stereonav.cpu, "has_native_bf16", lambda: False)
     off = _without_emulated_bf16(preset).train
     assert not off.amp and off.stage_overrides["policy"] == {"amp": False, "batch_size": 128}
+
+
+def test_status_reads_each_runs_epochs_episodes_and_claim_from_its_files(tmp_path, capsys):
+    from stereonav.cli.main import main
+    from stereonav.pipeline.reproduce import reproduction_status
+
+    runs = {r.name: r for r in RUNS}
+    snn = tmp_path / "train" / "snn"
+    snn.mkdir(parents=True)
+    (snn / "config.json").write_text(json.dumps({"stages": [{"name": "perception", "epochs": 20},
+                                                            {"name": "policy", "epochs": 8},
+                                                            {"name": "joint", "epochs": 4}]}))
+    # 21 epochs done (all of perception, one of policy), then a line torn by a kill
+    lines = [json.dumps({"stage": "perception" if e <= 20 else "policy", "global_epoch": e}) for e in range(1, 22)]
+    (snn / "metrics.jsonl").write_text("\n".join(lines) + '\n{"stage": "pol')
+    (tmp_path / "train" / "gt-grid").mkdir()
+    (tmp_path / "train" / "gt-grid" / "model.pt").write_bytes(b"")
+    ev = tmp_path / "eval" / "gt-grid"
+    ev.mkdir(parents=True)
+    (ev / "episodes.jsonl").write_text("".join(json.dumps({"success": ok}) + "\n" for ok in (True, True, False, True)))
+    (tmp_path / "claims" / "snn").mkdir(parents=True)
+    _mark(tmp_path, {"done": []}, "train:gt-grid")
+
+    rows = {r["run"]: r for r in reproduction_status(tmp_path, (runs["snn"], runs["gt-grid"], runs["sgbm"],
+                                                                runs["planner-gt"]), episodes=130)}
+    assert rows["snn"] == {"run": "snn", "train": "21/32 (policy 1/8)", "eval": None, "sr": None, "claimed": True}
+    assert rows["gt-grid"] == {"run": "gt-grid", "train": "done", "eval": "4/130", "sr": 0.75, "claimed": False}
+    assert rows["sgbm"]["train"] is None and rows["sgbm"]["eval"] is None
+    assert rows["planner-gt"]["train"] == "–"  # evaluated only
+
+    _mark(tmp_path, {"done": []}, "eval:gt-grid")
+    assert main(["reproduce", "--preset", "smoke", "--out", str(tmp_path), "--status", "--only", "gt-grid", "snn"]) == 0
+    table = capsys.readouterr().out
+    assert "| gt-grid | done | done | 0.75 |  |" in table
+    assert "| snn | 21/32 (policy 1/8) | not started | – | yes |" in table
+    assert not (tmp_path / "report").exists()  # --status runs nothing
+
+
+def test_status_of_a_folder_without_a_reproduction_is_a_clear_error(tmp_path, capsys):
+    from stereonav.cli.main import main
+
+    assert main(["reproduce", "--out", str(tmp_path), "--status"]) == 2
+    assert "holds no reproduction" in capsys.readouterr().err

@@ -25,6 +25,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--list-runs", action="store_true",
                    help="print the runs, one a line, and exit (scripts/reproduce_worker.sh): the trained ones, "
                         "then the evaluated-only ones, each followed by the run whose model it reads, if any")
+    p.add_argument("--status", action="store_true",
+                   help="print where the reproduction in --out stands (each run's epochs and evaluated episodes, "
+                        "its SR so far, whether a worker claims it) and exit; runs nothing")
     p.add_argument("--threads", type=int, default=None,
                    help="torch threads per process (speed only; 1 when two reproductions share the cores)")
     from stereonav.configs.recipes import DEFAULT_RECIPE, RECIPE_NAMES
@@ -60,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
         raise StereoNavError(f"--eval-workers must be at least 1, got {args.eval_workers}")
     from stereonav.cli.options import resolve_preset
 
-    resolve_preset(args.preset, args.set)  # a bad --set is a one-line error before anything is written
+    preset = resolve_preset(args.preset, args.set)  # a bad --set is a one-line error before anything is written
     runs = all_runs
     if args.only:
         known = {r.name for r in all_runs}
@@ -68,8 +71,23 @@ def run(args: argparse.Namespace) -> int:
         if bad:
             raise StereoNavError(f"unknown run(s) {', '.join(bad)}; choose from {', '.join(sorted(known))}")
         runs = tuple(r for r in all_runs if r.name in args.only)
+    if args.status:
+        return _print_status(args.out, runs, preset, args.seeds)
     paths = reproduce(args.preset, args.out, runs=runs, workers=args.workers, progress=not args.no_progress,
                       skip_cost=args.skip_cost, threads=args.threads, recipe=args.recipe, seeds=args.seeds,
                       overrides=args.set, eval_workers=args.eval_workers)
     print(f"report written: {paths.get('report')}")
+    return 0
+
+
+def _print_status(out: Path, runs, preset, seeds) -> int:
+    from stereonav.errors import StereoNavError
+    from stereonav.evaluation.runner import resolve_scenes
+    from stereonav.pipeline.reproduce import reproduction_status, seeds_on_disk, status_markdown, with_seeds
+
+    if not (out / "reproduce.json").is_file():
+        raise StereoNavError(f"{out} holds no reproduction (no reproduce.json)")
+    runs = with_seeds(runs, sorted(set(seeds or ()) | set(seeds_on_disk(out))), preset.train.seed)
+    episodes = preset.eval.episodes_per_scene * len(resolve_scenes(["seen", "novel"]))
+    print(status_markdown(reproduction_status(out, runs, episodes)), end="")
     return 0

@@ -319,12 +319,78 @@ def _report(out: Path, preset, preset_name: str, runs, all_runs, finished: set[s
     cost = json.loads(cost_path.read_text()) if cost_path.exists() else None
     paths = write_report(records, out / "report", cost_table=_cost_table(cost), ablations=ablations,
                          title=f"stereonav reproduction, preset {preset_name}")
-    seeded = tuple(runs) + tuple(c for c in with_seeds(all_runs, _seeds_on_disk(out), preset.train.seed) if c not in runs)
+    seeded = tuple(runs) + tuple(c for c in with_seeds(all_runs, seeds_on_disk(out), preset.train.seed) if c not in runs)
     seeds_path = write_seed_table(seed_table(out, seeded, preset.train.seed, finished), out / "report")
     if seeds_path is not None:
         paths["seeds"] = seeds_path
     paths["runs"] = copy_run_records(out, finished)
     return paths
+
+
+def reproduction_status(out: Path, runs: tuple[Run, ...], episodes: int) -> list[dict]:
+    """Where each run of the reproduction in ``out`` stands, read from its files (nothing is run).
+
+    Per run: ``train``, ``"done"`` once ``model.pt`` exists, else ``"<epochs done>/<epochs>"`` from
+    its ``config.json`` and ``metrics.jsonl`` (None: not started; ``"–"``: evaluated only);
+    ``eval``, ``"<records>/<episodes>"`` (``"done"`` when the stage is marked done); ``sr``, the
+    success rate of the records so far (None without any); ``claimed``, whether a
+    ``scripts/reproduce_worker.sh`` worker holds the run (``OUT/claims/RUN``).
+    """
+    from stereonav.evaluation.runner import read_records
+
+    out = Path(out)
+    done = set(_state(out).get("done", []))
+    rows = []
+    for r in runs:
+        row: dict[str, Any] = {"run": r.name, "train": "–", "eval": None, "sr": None,
+                               "claimed": (out / "claims" / r.name).is_dir()}
+        if r.trained:
+            row["train"] = _train_progress(out / "train" / r.name)
+        recs = read_records(out / "eval" / r.name / "episodes.jsonl")
+        if f"eval:{r.name}" in done:
+            row["eval"] = "done"
+        elif recs or (out / "eval" / r.name).is_dir():
+            row["eval"] = f"{len(recs)}/{episodes}"
+        if recs:
+            row["sr"] = sum(bool(x["success"]) for x in recs) / len(recs)
+        rows.append(row)
+    return rows
+
+
+def _train_progress(run_dir: Path) -> str | None:
+    """``"done"``, ``"<epochs done>/<epochs> (<stage> <its epochs done>/<its epochs>)"`` of a training
+    run directory, or None if it has not started."""
+    if (run_dir / "model.pt").is_file():
+        return "done"
+    cfg_path = run_dir / "config.json"
+    if not cfg_path.is_file():
+        return None
+    stages = [(st["name"], int(st.get("epochs", 0))) for st in json.loads(cfg_path.read_text()).get("stages", [])]
+    last: dict[str, Any] = {}
+    metrics = run_dir / "metrics.jsonl"
+    for line in metrics.read_text().splitlines() if metrics.is_file() else ():
+        try:
+            last = json.loads(line)
+        except json.JSONDecodeError:
+            break  # a torn last line: the epochs before it count
+    done = int(last.get("global_epoch", 0))
+    total = sum(n for _, n in stages)
+    before = 0
+    for name, n in stages:  # the stage in progress: the first whose epochs are not all done
+        if done < before + n:
+            return f"{done}/{total} ({name} {done - before}/{n})"
+        before += n
+    return f"{done}/{total}"
+
+
+def status_markdown(rows: list[dict]) -> str:
+    """:func:`reproduction_status` as a Markdown table."""
+    lines = ["| run | train (epochs) | eval (episodes) | SR so far | claimed by a worker |", "|---|---|---|---|---|"]
+    for row in rows:
+        sr = "–" if row["sr"] is None else f"{row['sr']:.2f}"
+        lines.append(f"| {row['run']} | {row['train'] or 'not started'} | {row['eval'] or 'not started'} | {sr} | "
+                     f"{'yes' if row['claimed'] else ''} |")
+    return "\n".join(lines) + "\n"
 
 
 RUN_RECORDS = {"train": ("config.json", "metrics.jsonl"), "eval": ("episodes.jsonl",)}
@@ -352,7 +418,7 @@ def copy_run_records(out: Path, finished: set[str]) -> Path:
     return dest
 
 
-def _seeds_on_disk(out: Path) -> list[int]:
+def seeds_on_disk(out: Path) -> list[int]:
     """The extra seeds whose runs exist under ``out/eval`` (``RUN-seedS``): other processes' included."""
     import re
 
