@@ -32,11 +32,17 @@ def test_smoke_reproduction(tmp_path):
             assert 0.0 <= r["spl"] <= 1.0 and r["navigation_error"] >= 0.0
             assert r["spl"] <= float(r["success"]) + 1e-9
             assert math.isfinite(r["path_length"])
+        # the run's summary, as `stereonav eval` writes one, from the same records
+        run_summary = json.loads((out / "eval" / method / "summary.json").read_text())
+        assert run_summary["method"] == method and run_summary["episode_set"] == "test"
+        assert run_summary["all"]["SR"]["n"] == 13
+        assert math.isclose(run_summary["all"]["SR"]["mean"], sum(r["success"] for r in recs) / 13)
 
     # the report keeps every finished run's small files, so it holds what its tables came from
     for run in ("snn", "gt-grid", "gt-grid-seed1", "sgbm"):
         kept = report / "runs" / run
         assert (kept / "episodes.jsonl").read_bytes() == (out / "eval" / run / "episodes.jsonl").read_bytes()
+        assert (kept / "summary.json").read_bytes() == (out / "eval" / run / "summary.json").read_bytes()
         assert json.loads((kept / "config.json").read_text()) == json.loads((out / "train" / run / "config.json").read_text())
         assert (kept / "metrics.jsonl").read_text().strip()
 

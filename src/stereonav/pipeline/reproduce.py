@@ -276,15 +276,28 @@ def _evaluate_run(out: Path, r: Run, preset, progress: bool, workers: int = 1) -
                           camera=preset.data.camera_spec(), perception=r.perception)
     agent = make_agent(**agent_args)
     name, scenes = r.report_as or r.name, resolve_scenes(["seen", "novel"])
+    eval_dir = out / "eval" / r.name
     if workers > 1:
         from stereonav.pipeline.eval_pool import evaluate_pool
 
-        evaluate_pool(agent_args, name, scenes, preset.eval.episodes_per_scene, out / "eval" / r.name,
-                      eval_camera(agent, name, agent.camera, None), workers=workers, progress=progress,
-                      max_steps=preset.eval.max_steps)
-        return
-    evaluate(lambda: agent, name, scenes, preset.eval.episodes_per_scene,
-             out / "eval" / r.name, camera=agent.camera, progress=progress, max_steps=preset.eval.max_steps)
+        records = evaluate_pool(agent_args, name, scenes, preset.eval.episodes_per_scene, eval_dir,
+                                eval_camera(agent, name, agent.camera, None), workers=workers, progress=progress,
+                                max_steps=preset.eval.max_steps)
+    else:
+        records = evaluate(lambda: agent, name, scenes, preset.eval.episodes_per_scene, eval_dir,
+                           camera=agent.camera, progress=progress, max_steps=preset.eval.max_steps)
+    _write_eval_summary(eval_dir, records, name, agent_args.get("checkpoint"), preset.eval.max_steps)
+
+
+def _write_eval_summary(eval_dir: Path, records: list[dict], method: str, checkpoint: str | None,
+                        max_steps: int) -> None:
+    """``summary.json`` beside the run's ``episodes.jsonl``, as ``stereonav eval`` writes it."""
+    from stereonav.envs.metrics import summarize
+
+    summary = summarize(records)
+    summary.update(method=method, checkpoint=checkpoint, episode_set="test", max_steps=max_steps,
+                   collisions="end")
+    write_json(eval_dir / "summary.json", summary)
 
 
 def _cost(out: Path, preset, preset_name: str) -> None:
@@ -393,7 +406,7 @@ def status_markdown(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-RUN_RECORDS = {"train": ("config.json", "metrics.jsonl"), "eval": ("episodes.jsonl",)}
+RUN_RECORDS = {"train": ("config.json", "metrics.jsonl"), "eval": ("episodes.jsonl", "summary.json")}
 """The small files of each run that :func:`copy_run_records` keeps in the report, by stage folder."""
 
 
