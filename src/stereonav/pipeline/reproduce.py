@@ -5,6 +5,7 @@ Layout of ``OUT``::
     data/                     the demonstrations (seen scenes only)
     train/<run>/              one training run per method / ablation (model.pt when finished)
     eval/<run>/episodes.jsonl one evaluation per run, on the seen and novel scenes' fixed episodes
+    eval/<run>/summary.json   its SR / SPL / NE, as stereonav eval writes it
     cost.json                 the computation-cost table (stereonav bench --models)
     report/                   tables (Markdown, LaTeX), figures, summary.json
     reproduce.json            the resolved preset and which stages are done
@@ -379,14 +380,10 @@ def _train_progress(run_dir: Path) -> str | None:
     if not cfg_path.is_file():
         return None
     stages = [(st["name"], int(st.get("epochs", 0))) for st in json.loads(cfg_path.read_text()).get("stages", [])]
-    last: dict[str, Any] = {}
-    metrics = run_dir / "metrics.jsonl"
-    for line in metrics.read_text().splitlines() if metrics.is_file() else ():
-        try:
-            last = json.loads(line)
-        except json.JSONDecodeError:
-            break  # a torn last line: the epochs before it count
-    done = int(last.get("global_epoch", 0))
+    from stereonav.evaluation.runner import read_records
+
+    epochs = read_records(run_dir / "metrics.jsonl")  # one line per epoch; a torn last line is dropped
+    done = int(epochs[-1].get("global_epoch", 0)) if epochs else 0
     total = sum(n for _, n in stages)
     before = 0
     for name, n in stages:  # the stage in progress: the first whose epochs are not all done
