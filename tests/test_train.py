@@ -18,7 +18,7 @@ from stereonav.constants import ACTION, GOAL, LEFT, RIGHT, VOXELS
 from stereonav.errors import CheckpointError
 from stereonav.train import plan_stages
 from stereonav.train.stages import Stage
-from stereonav.train.trainer import STATE_FORMAT, fit, load_train_state
+from stereonav.train.trainer import STATE_FORMAT, fit, load_train_state, portable_train_state
 
 pytestmark = pytest.mark.usefixtures("one_thread")
 
@@ -189,6 +189,60 @@ def test_resume_continues_exactly(tmp_path, kill_after):
         assert torch.equal(a, b), k
     lines = (tmp_path / "part/metrics.jsonl").read_text().splitlines()
     assert [json.loads(x)["train_loss"] for x in lines] == [r["train_loss"] for r in full["history"]]
+
+
+def test_a_portable_state_resumes_exactly_and_drops_only_a_finished_stage_s_optimiser(tmp_path):
+    full, full_model = run_toy(tmp_path / "full")
+    run_toy(tmp_path / "part", stop_after=2)  # the perception stage (2 epochs) has just ended
+    last = tmp_path / "part/checkpoints/last.pt"
+    carried = tmp_path / "carried.pt"
+    assert portable_train_state(last, carried)
+    assert load_train_state(carried)["optimizer"] == {} and load_train_state(last)["optimizer"]
+    carried.replace(last)
+    torch.manual_seed(123)
+    resumed, resumed_model = run_toy(tmp_path / "part", resume=True, model=ToyModel())
+    assert losses(resumed["history"]) == losses(full["history"])
+    for (k, a), b in zip(full_model.state_dict().items(), resumed_model.state_dict().values()):
+        assert torch.equal(a, b), k
+
+    run_toy(tmp_path / "mid", stop_after=3)  # one epoch into the policy stage: its optimiser is needed
+    mid = tmp_path / "mid/checkpoints/last.pt"
+    assert not portable_train_state(mid, tmp_path / "mid.pt")
+    kept, whole = load_train_state(tmp_path / "mid.pt")["optimizer"], load_train_state(mid)["optimizer"]
+    assert kept["state"] and kept["state"].keys() == whole["state"].keys()
+
+
+def test_carry_run_script_packs_a_reproduction_that_resumes_elsewhere(tmp_path, monkeypatch):
+    """scripts/carry_run.py OUT DEST: every run's resumable state (slim at a stage's end) and every
+    begun evaluation; put back over a new OUT, the run goes on as if never stopped."""
+    import runpy
+    import shutil
+    import sys
+
+    full, _ = run_toy(tmp_path / "full")
+    out = tmp_path / "repro"
+    run_toy(out / "train" / "snn", stop_after=2)
+    (out / "train" / "snn" / "config.json").write_text('{"method": "snn"}')  # stereonav train's, not fit's
+    (out / "reproduce.json").write_text("{}")
+    (out / "eval" / "planner-gt").mkdir(parents=True)
+    (out / "eval" / "planner-gt" / "episodes.jsonl").write_text('{"episode": 0}\n{"episode": 1}\n')
+    script = Path(__file__).resolve().parents[1] / "scripts" / "carry_run.py"
+    monkeypatch.setattr(sys, "argv", ["carry_run.py", str(out), str(tmp_path / "carried")])
+    with pytest.raises(SystemExit) as done:
+        runpy.run_path(str(script), run_name="__main__")
+    assert done.value.code == 0
+    carried = tmp_path / "carried"
+    assert sorted(p.name for p in (carried / "train" / "snn").iterdir()) == ["checkpoints", "config.json",
+                                                                              "metrics.jsonl"]
+    assert load_train_state(carried / "train/snn/checkpoints/last.pt")["optimizer"] == {}
+    assert (carried / "eval/planner-gt/episodes.jsonl").read_text().count("\n") == 2
+    assert not (carried / "reproduce.json").exists()  # a new machine collects and marks its own stages
+
+    shutil.rmtree(out)
+    shutil.copytree(carried, out)
+    torch.manual_seed(123)
+    resumed, _ = run_toy(out / "train" / "snn", resume=True, model=ToyModel())
+    assert losses(resumed["history"]) == losses(full["history"])
 
 
 class _Recording(Dataset):

@@ -145,6 +145,23 @@ def load_train_state(path: Path) -> dict:
     return state
 
 
+def portable_train_state(src: Path, dst: Path) -> bool:
+    """Write ``src`` (a ``last.pt``) to ``dst`` as small as an exact ``--resume`` allows; True if it shrank.
+
+    Saved at the end of a stage, the state's optimiser is never read again (the next stage sets up
+    a fresh one), so ``dst`` leaves it out: the model, RNGs, position and history alone, about a
+    third of the file for Adam. A state saved mid-stage is copied whole. For carrying a long run
+    to another machine (docs/training.md, "Resuming on another machine").
+    """
+    state = load_train_state(src)
+    plan, si = state["plan"], int(state["stage_index"])
+    finished_stage = si < len(plan) and int(state["epoch_in_stage"]) >= int(plan[si]["epochs"])
+    if finished_stage:
+        state["optimizer"] = {}
+    _atomic_save(state, Path(dst))
+    return finished_stage
+
+
 def make_optimizer(model: nn.Module, cfg: TrainConfig) -> torch.optim.Optimizer:
     """Adam over the parameters the current stage trains (the paper: lr 1e-3)."""
     fn = getattr(model, "stage_parameters", None)
