@@ -5,7 +5,8 @@
 
 A run is packed as what ``--resume`` reads: ``config.json``, ``metrics.jsonl`` and
 ``checkpoints/last.pt``, the last one without its optimiser when it was saved at the end of a stage
-(``stereonav.train.trainer.portable_train_state``), and ``model.pt`` once the run has finished.
+(``stereonav.train.trainer.portable_train_state``), the weights of each finished stage
+(``checkpoints/stage-NAME.pt``, for scoring a stage later), and ``model.pt`` once the run has finished.
 A reproduction is packed as ``DEST/train/RUN/`` for each of its runs and ``DEST/eval/RUN/`` for
 each evaluation begun (``episodes.jsonl``, which ``stereonav eval`` resumes, and ``summary.json``);
 its demonstrations are left behind, as collection is a pure function of its seeds.
@@ -35,6 +36,8 @@ def carry_run(run_dir: Path, dest: Path) -> str:
     for name in ("config.json", "metrics.jsonl", "model.pt"):
         if (run_dir / name).is_file():
             shutil.copyfile(run_dir / name, dest / name)
+    for stage_ckpt in sorted((run_dir / "checkpoints").glob("stage-*.pt")):  # what `stereonav perception` scores
+        shutil.copyfile(stage_ckpt, dest / "checkpoints" / stage_ckpt.name)
     slim = portable_train_state(last, dest / "checkpoints" / "last.pt")
     size = (dest / "checkpoints" / "last.pt").stat().st_size / 2**20
     kept = "without the finished stage's optimiser" if slim else "whole: saved mid-stage"

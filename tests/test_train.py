@@ -235,6 +235,7 @@ def test_carry_run_script_packs_a_reproduction_that_resumes_elsewhere(tmp_path, 
     assert sorted(p.name for p in (carried / "train" / "snn").iterdir()) == ["checkpoints", "config.json",
                                                                               "metrics.jsonl"]
     assert load_train_state(carried / "train/snn/checkpoints/last.pt")["optimizer"] == {}
+    assert sorted(p.name for p in (carried / "train/snn/checkpoints").iterdir()) == ["last.pt", "stage-perception.pt"]
     assert (carried / "eval/planner-gt/episodes.jsonl").read_text().count("\n") == 2
     assert not (carried / "reproduce.json").exists()  # a new machine collects and marks its own stages
 
