@@ -30,6 +30,11 @@ fi
 if [ ${#missing[@]} -gt 0 ]; then
   apt_install "${missing[@]}"
 fi
+# jemalloc, which the command line runs under where installed: CPU training without glibc's page
+# faults on large tensors (docs/training.md, "The memory allocator"). Speed only, so not fatal.
+if command -v dpkg-query >/dev/null && ! dpkg-query -W -f='${Status}' libjemalloc2 2>/dev/null | grep -q "install ok installed"; then
+  apt_install libjemalloc2 || echo "[setup] note: libjemalloc2 not installed; stereonav runs with the system allocator"
+fi
 
 if [ ! -x "$VENV/bin/python" ]; then
   # Debian and Ubuntu ship venv's pip bootstrap (ensurepip) in a separate package

@@ -31,6 +31,8 @@ def machine_info() -> dict:
 
     import torch
 
+    from stereonav.cli.allocator import active_allocator
+
     return {
         "python": platform.python_version(),
         "platform": platform.platform(),
@@ -38,6 +40,7 @@ def machine_info() -> dict:
         "cpu_count": os.cpu_count(),
         "torch": torch.__version__,
         "torch_threads": torch.get_num_threads(),
+        "allocator": active_allocator(),
     }
 
 

@@ -85,6 +85,10 @@ def passive_openmp() -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    if argv is None:  # the console command, not a call from Python: the process is ours to re-execute
+        from stereonav.cli.allocator import reexec_under_jemalloc
+
+        reexec_under_jemalloc()
     passive_openmp()
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -101,6 +105,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt as exc:
         print(f"stereonav {args.command}: interrupted", file=sys.stderr)
         return 128 + getattr(exc, "signum", 2)  # the shell's convention: 130 for Ctrl-C, 143 for SIGTERM
+    except BrokenPipeError:  # the reader left (`stereonav scenes | head`): stop quietly, as a shell tool does
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # the exit's flush must not fail again
+        return 128 + 13  # SIGPIPE's status
 
 
 if __name__ == "__main__":
