@@ -14,12 +14,12 @@ LIB = "/usr/lib/x86_64-linux-gnu/libjemalloc.so.2"
 
 
 def test_jemalloc_is_preloaded_with_the_keep_freed_pages_settings():
-    env = jemalloc_environ({"PATH": "/bin"}, LIB, platform="linux")
+    env = jemalloc_environ({"PATH": "/bin"}, lambda: LIB, platform="linux")
     assert env == {"PATH": "/bin", "LD_PRELOAD": LIB, "MALLOC_CONF": JEMALLOC_CONF}
 
 
 def test_a_user_s_preload_and_jemalloc_settings_are_kept():
-    env = jemalloc_environ({"LD_PRELOAD": "/opt/libfoo.so", "MALLOC_CONF": "narenas:1"}, LIB, platform="linux")
+    env = jemalloc_environ({"LD_PRELOAD": "/opt/libfoo.so", "MALLOC_CONF": "narenas:1"}, lambda: LIB, platform="linux")
     assert env["LD_PRELOAD"] == f"{LIB}:/opt/libfoo.so"
     assert env["MALLOC_CONF"] == "narenas:1"
 
@@ -32,12 +32,14 @@ def test_a_user_s_preload_and_jemalloc_settings_are_kept():
     ({"LD_PRELOAD": "/elsewhere/libjemalloc.so"}, LIB, "linux"),
 ])
 def test_no_re_execution_where_it_is_not_wanted_or_already_done(environ, library, platform):
-    assert jemalloc_environ(environ, library, platform=platform) is None
+    looked_up = []
+    assert jemalloc_environ(environ, lambda: looked_up.append(1) or library, platform=platform) is None
+    assert looked_up == ([1] if library is None else [])  # the lookup only where nothing else said no
 
 
 def test_an_unknown_allocator_choice_is_named():
     with pytest.raises(ValueError, match="STEREONAV_ALLOCATOR='tcmalloc'"):
-        jemalloc_environ({ALLOCATOR_ENV: "tcmalloc"}, LIB, platform="linux")
+        jemalloc_environ({ALLOCATOR_ENV: "tcmalloc"}, lambda: LIB, platform="linux")
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux") or find_jemalloc() is None,

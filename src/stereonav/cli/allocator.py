@@ -18,7 +18,7 @@ from __future__ import annotations
 import ctypes.util
 import os
 import sys
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 
 ALLOCATOR_ENV = "STEREONAV_ALLOCATOR"
 """``jemalloc`` (the default, where installed) or ``system``."""
@@ -41,15 +41,21 @@ def find_jemalloc() -> str | None:
     return ctypes.util.find_library("jemalloc")
 
 
-def jemalloc_environ(environ: Mapping[str, str], library: str | None, platform: str = sys.platform) -> dict | None:
+def jemalloc_environ(environ: Mapping[str, str], find: Callable[[], str | None] = find_jemalloc,
+                     platform: str = sys.platform) -> dict | None:
     """The environment to re-execute under jemalloc, or None where the process should go on as it is:
-    not Linux, no library, the user chose (``STEREONAV_ALLOCATOR``), or jemalloc is preloaded already
-    (which also ends the re-execution after one step, even where the loader could not preload it)."""
+    not Linux, the user chose (``STEREONAV_ALLOCATOR``), jemalloc is preloaded already (which also
+    ends the re-execution after one step, even where the loader could not preload it), or ``find``
+    finds no library. ``find`` runs last: its fallback may start ``ldconfig``, which every command's
+    start need not pay."""
     choice = environ.get(ALLOCATOR_ENV, "jemalloc")
     if choice not in ("jemalloc", "system"):
         raise ValueError(f"{ALLOCATOR_ENV}={choice!r}: expected 'jemalloc' or 'system'")
     preloaded = environ.get("LD_PRELOAD", "")
-    if choice == "system" or library is None or not platform.startswith("linux") or "jemalloc" in preloaded:
+    if choice == "system" or not platform.startswith("linux") or "jemalloc" in preloaded:
+        return None
+    library = find()
+    if library is None:
         return None
     env = dict(environ)
     env["LD_PRELOAD"] = f"{library}:{preloaded}" if preloaded else library
@@ -61,7 +67,7 @@ def reexec_under_jemalloc() -> None:
     """Replace this process by the same command under jemalloc, when ``jemalloc_environ`` says so.
     Called before anything heavy is imported: nothing is lost but the interpreter's start."""
     try:
-        env = jemalloc_environ(os.environ, find_jemalloc())
+        env = jemalloc_environ(os.environ)
     except ValueError as exc:
         print(f"stereonav: {exc}; going on with the system allocator", file=sys.stderr)
         return

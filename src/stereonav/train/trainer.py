@@ -145,6 +145,12 @@ def load_train_state(path: Path) -> dict:
     return state
 
 
+def _saved_at_stage_end(state: dict) -> bool:
+    """Whether a ``last.pt`` state was written after its stage's last epoch (its optimiser is spent)."""
+    plan, si = state["plan"], int(state["stage_index"])
+    return si < len(plan) and int(state["epoch_in_stage"]) >= int(plan[si]["epochs"])
+
+
 def portable_train_state(src: Path, dst: Path) -> bool:
     """Write ``src`` (a ``last.pt``) to ``dst`` as small as an exact ``--resume`` allows; True if it shrank.
 
@@ -154,8 +160,7 @@ def portable_train_state(src: Path, dst: Path) -> bool:
     to another machine (docs/training.md, "Resuming on another machine").
     """
     state = load_train_state(src)
-    plan, si = state["plan"], int(state["stage_index"])
-    finished_stage = si < len(plan) and int(state["epoch_in_stage"]) >= int(plan[si]["epochs"])
+    finished_stage = _saved_at_stage_end(state)
     if finished_stage:
         state["optimizer"] = {}
     _atomic_save(state, Path(dst))
@@ -412,8 +417,8 @@ def _resume_point(paths: RunPaths, resume: bool, plan: list[dict], model: nn.Mod
     model.load_state_dict(pending["model"])
     start = _ResumePoint(list(pending["history"]), dict(pending["best"]), int(pending["stage_index"]),
                          int(pending["epoch_in_stage"]), pending)
-    if start.stage < len(stages) and start.epoch >= stages[start.stage].epochs:
-        start.stage, start.epoch = start.stage + 1, 0  # the saved stage had finished
+    if _saved_at_stage_end(pending):  # its plan is this run's (checked above)
+        start.stage, start.epoch = start.stage + 1, 0
         pending["optimizer"] = None
     return start
 
